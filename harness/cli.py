@@ -1,0 +1,182 @@
+"""The ``harness`` command line: list, run, show, config (and weights, sweep, report as they land)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from harness.config import ConfigError, iter_keys, parse_set_args, resolve_config, to_dict
+from harness.registry import UnknownNameError
+from harness.runs import RunDirError
+
+LIST_KINDS = ("suites", "tasks", "methods", "variants", "agents", "backbones")
+
+EPILOG = """examples:
+  harness list tasks --suite cw10
+  harness run --method task-only --suite cw10 --task window-close --seed 0 --steps 20000
+  harness run --method task-only --suite cw10 --budget smoke          # every CW10 task, one after another
+  harness run --suite cw10 --task hammer --set agent.batch_size=512 --set eval.every=50000
+  harness show runs/cw10/window-close/task-only/seed0
+  harness config                                                        # every --set key with its default
+"""
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="harness", description="mvr-harness: train and evaluate RL agents with VLM rewards.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    ls = sub.add_parser("list", help="list suites, tasks, methods, variants, agents or backbones")
+    ls.add_argument("kind", nargs="?", default="tasks", choices=LIST_KINDS, help="what to list (default: tasks)")
+    ls.add_argument("--suite", help="only the tasks of this suite")
+
+    run = sub.add_parser("run", help="train and evaluate one run (or every task of a suite)",
+                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    run.add_argument("--method", default="task-only", help="reward method (harness list methods)")
+    run.add_argument("--variant", default=None, help="named variant of the method (harness list variants)")
+    run.add_argument("--suite", default="cw10", help="task suite (harness list suites)")
+    run.add_argument("--task", default=None, help="task of the suite; omitted: every task of the suite in turn")
+    run.add_argument("--seed", type=int, default=0, help="run seed")
+    run.add_argument("--steps", type=int, default=None, help="total environment steps (default: the budget's)")
+    run.add_argument("--budget", choices=("paper", "smoke", "custom"), default=None,
+                     help="paper: the task's paper budget; smoke: a few thousand steps")
+    run.add_argument("--agent", choices=("tqc", "sac"), default=None, help="agent (default tqc)")
+    run.add_argument("--backend", choices=("sbx", "sb3"), default=None, help="agent implementation (default sbx)")
+    run.add_argument("--backbone", default=None, help="VLM backbone for VLM methods (harness list backbones)")
+    run.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                     help="override any config field by its dotted key (repeatable; harness config lists them)")
+    run.add_argument("--config", default=None, help="TOML or JSON file of config overrides")
+    run.add_argument("--out", default=None, help="root directory of run directories (default runs)")
+    run.add_argument("--force", action="store_true", help="delete an existing run directory and start over")
+
+    show = sub.add_parser("show", help="config, progress, last evaluation and status of a run directory")
+    show.add_argument("run_dir", help="a run directory (or a folder of them)")
+
+    cfg = sub.add_parser("config", help="list every config key with its default and meaning, or resolve one")
+    cfg.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE")
+    cfg.add_argument("--config", default=None, help="TOML or JSON file of overrides")
+    cfg.add_argument("--resolved", action="store_true", help="print the resolved config as JSON")
+
+    _add_optional_commands(sub)
+    return p
+
+
+def _add_optional_commands(sub: Any) -> None:
+    """Commands whose modules may not be present in every install (weights, sweep, report)."""
+    try:
+        from harness.backbones import weights as weights_mod
+    except ImportError:
+        return
+    if hasattr(weights_mod, "add_weights_cli"):
+        weights_mod.add_weights_cli(sub)
+
+
+def _overrides(args: argparse.Namespace) -> dict[str, Any]:
+    o: dict[str, Any] = {}
+    for name, key in (("method", "method"), ("variant", "variant"), ("suite", "suite"), ("seed", "seed"),
+                      ("steps", "steps"), ("budget", "budget"), ("agent", "agent.name"),
+                      ("backend", "agent.backend"), ("backbone", "vlm.backbone"), ("out", "out")):
+        value = getattr(args, name, None)
+        if value is not None:
+            o[key] = value
+    o.update(parse_set_args(args.sets))
+    return o
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    import tasks
+    from harness.agents import AGENTS
+    from methods import METHODS, VARIANTS
+
+    rows: list[tuple[str, str]] = []
+    if args.kind == "suites":
+        rows = [(e.name, e.description) for e in tasks.SUITES.entries()]
+    elif args.kind == "tasks":
+        specs = tasks.suite_tasks(args.suite) if args.suite else [e.obj for e in tasks.TASKS.entries()]
+        rows = [(t.key, f"{t.metric:<7} {t.paper_budget:>10,} steps  \"{t.prompt}\"") for t in specs]
+    elif args.kind == "methods":
+        rows = [(e.name, e.description) for e in METHODS.entries()]
+    elif args.kind == "variants":
+        rows = [(m, ", ".join(VARIANTS.get(m, ())) or "(none)") for m in METHODS.names()]
+    elif args.kind == "agents":
+        rows = [(e.name, e.description) for e in AGENTS.entries()]
+    elif args.kind == "backbones":
+        try:
+            from harness.backbones import BACKBONES
+        except ImportError:
+            raise CliError("no backbones are installed in this version of the harness") from None
+        rows = [(e.name, e.description) for e in BACKBONES.entries()]
+    width = max((len(r[0]) for r in rows), default=0)
+    for name, desc in rows:
+        print(f"{name:<{width}}  {desc}")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    import tasks
+    from harness.training import train
+
+    overrides = _overrides(args)
+    suite = overrides.get("suite", "cw10")
+    task_names = [args.task] if args.task else [t.name for t in tasks.suite_tasks(suite)]
+    results = []
+    for name in task_names:
+        spec = tasks.get_task(suite, name)
+        cfg = resolve_config({**overrides, "task": name}, args.config, paper_budget=spec.paper_budget)
+        results.append(train(cfg, force=args.force))
+    for r in results:
+        final = ", ".join(f"{k}={v:.3f}" for k, v in r.final.items() if v is not None)
+        print(f"[{r.status}] {r.path}  steps={r.steps}  {final}")
+    print(f"results: {', '.join(str(r.path) for r in results)}  (harness show DIR for details)")
+    return 0
+
+
+def cmd_config(args: argparse.Namespace) -> int:
+    if args.resolved or args.sets or args.config:
+        cfg = resolve_config(parse_set_args(args.sets), args.config)
+        print(json.dumps(to_dict(cfg), indent=2))
+        return 0
+    for key, typ, default, doc in iter_keys():
+        shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
+        print(f"{key:<40} {str(shown):<12} {doc}")
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    from harness.show import show
+
+    print(show(Path(args.run_dir)))
+    return 0
+
+
+COMMANDS = {"list": cmd_list, "run": cmd_run, "show": cmd_show, "config": cmd_config}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    handler = COMMANDS.get(args.command) or getattr(args, "handler", None)
+    try:
+        return int(handler(args) or 0)
+    except (ConfigError, UnknownNameError, RunDirError, CliError) as err:
+        if os.environ.get("MVR_HARNESS_DEBUG"):
+            raise
+        print(f"harness {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\ninterrupted: rerun the same command to resume from the last checkpoint", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,164 @@
+"""Camera rigs, offscreen rendering from recorded physics states, and the visual quality presets.
+
+Rendering never steps a training env: a `SceneRenderer` owns its own `MjData`, loads a recorded
+physics state (`capture_state`), runs kinematics and draws from any camera of a task's rig.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+import harness  # noqa: F401  (selects the GL backend before mujoco loads)
+import mujoco
+
+# Everything mj_setState needs to reproduce a frame: positions, velocities, actuator and mocap state.
+STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+
+VISUAL_PRESETS = ("fast", "default")
+"""`fast`: no shadows, reflections or multisampling (about 10x faster on CPU); `default`: MuJoCo's."""
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """One viewpoint: a free camera around a (possibly tracked) point, or a named model camera."""
+
+    name: str
+    """The view's name in the rig, e.g. ``az090`` or ``corner2``."""
+    kind: Literal["free", "fixed"] = "free"
+    """``free``: lookat/distance/azimuth/elevation; ``fixed``: the model camera ``camera``."""
+    azimuth: float = 0.0
+    """Degrees, MuJoCo convention (0 looks along +x... from -x; 180 looks back along -x)."""
+    elevation: float = -20.0
+    """Degrees; negative looks down."""
+    distance: float = 2.0
+    """Metres from the lookat point."""
+    lookat: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """World point the free camera looks at (offset from the tracked point when ``track_body`` is set)."""
+    track_body: str | None = None
+    """If set, the lookat follows this body's subtree centre of mass (e.g. the humanoid's pelvis)."""
+    camera: str | None = None
+    """Model camera name for ``kind="fixed"``."""
+    rotate_180: bool = False
+    """Rotate the image by 180 degrees (MetaWorld's corner cameras are mounted upside down)."""
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("free", "fixed"):
+            raise ValueError(f"camera {self.name!r}: kind must be 'free' or 'fixed', got {self.kind!r}")
+        if self.kind == "fixed" and not self.camera:
+            raise ValueError(f"camera {self.name!r}: a fixed camera needs the model camera's name")
+
+
+@dataclass(frozen=True)
+class CameraRig:
+    """The viewpoints of a task: the four azimuth views MVR samples from, plus extra named views."""
+
+    views: tuple[CameraSpec, ...]
+    default_views: tuple[str, ...] = ()
+    """The views MVR draws from (the four azimuths); empty means all views."""
+    extra: dict[str, str] = field(default_factory=dict)
+    """Role -> view name, e.g. ``{"hand": "gripperPOV"}`` for the hand-camera ablation."""
+
+    def names(self) -> list[str]:
+        return [v.name for v in self.views]
+
+    def get(self, name: str) -> CameraSpec:
+        for v in self.views:
+            if v.name == name:
+                return v
+        raise KeyError(f"unknown view {name!r}; this rig has: {', '.join(self.names())}")
+
+    def mvr_views(self) -> list[str]:
+        return list(self.default_views) or self.names()
+
+
+def azimuth_views(
+    azimuths: Iterable[float], *, distance: float, elevation: float, lookat: Sequence[float],
+    track_body: str | None = None, prefix: str = "az",
+) -> tuple[CameraSpec, ...]:
+    """Free cameras at the given azimuths around one (tracked) point, named ``az000``, ``az090``..."""
+    return tuple(
+        CameraSpec(
+            name=f"{prefix}{int(a) % 360:03d}", azimuth=float(a), elevation=elevation, distance=distance,
+            lookat=(float(lookat[0]), float(lookat[1]), float(lookat[2])), track_body=track_body,
+        )
+        for a in azimuths
+    )
+
+
+def capture_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """The physics state needed to re-render this instant (float64 vector, `STATE_SPEC`)."""
+    out = np.empty(mujoco.mj_stateSize(model, STATE_SPEC))
+    mujoco.mj_getState(model, data, out, STATE_SPEC)
+    return out
+
+
+class SceneRenderer:
+    """Offscreen renderer over its own MjData: set a recorded state, draw any rig view."""
+
+    def __init__(self, model: mujoco.MjModel, rig: CameraRig, width: int = 224, height: int = 224,
+                 visual: str = "fast") -> None:
+        if visual not in VISUAL_PRESETS:
+            raise ValueError(f"visual preset {visual!r} unknown; valid: {', '.join(VISUAL_PRESETS)}")
+        self.model, self.rig, self.visual = model, rig, visual
+        self.data = mujoco.MjData(model)
+        if visual == "fast":
+            model.vis.quality.offsamples = 0
+        # The offscreen buffer must hold the image; models ship 640x480 by default.
+        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
+        model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
+        self._renderer = mujoco.Renderer(model, height=height, width=width)
+        self._cams: dict[str, mujoco.MjvCamera | int] = {}
+        for spec in rig.views:
+            self._cams[spec.name] = self._make_camera(spec)
+
+    def _make_camera(self, spec: CameraSpec) -> mujoco.MjvCamera | int:
+        if spec.kind == "fixed":
+            cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, spec.camera)
+            if cam_id < 0:
+                raise KeyError(f"view {spec.name!r}: the model has no camera named {spec.camera!r}")
+            return cam_id
+        cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        cam.azimuth, cam.elevation, cam.distance = spec.azimuth, spec.elevation, spec.distance
+        cam.lookat[:] = spec.lookat
+        if spec.track_body is not None:
+            body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, spec.track_body)
+            if body < 0:
+                raise KeyError(f"view {spec.name!r}: the model has no body named {spec.track_body!r}")
+            self._track = getattr(self, "_track", {})
+            self._track[spec.name] = body
+        return cam
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Load a recorded state (from `capture_state`) and recompute positions for drawing."""
+        mujoco.mj_setState(self.model, self.data, np.asarray(state, dtype=np.float64), STATE_SPEC)
+        mujoco.mj_forward(self.model, self.data)
+
+    def render(self, view: str, data: mujoco.MjData | None = None) -> np.ndarray:
+        """Draw ``view`` of ``data`` (default: this renderer's own data) as uint8[H, W, 3], upright."""
+        data = self.data if data is None else data
+        spec = self.rig.get(view)
+        cam = self._cams[spec.name]
+        if isinstance(cam, mujoco.MjvCamera) and spec.track_body is not None:
+            cam.lookat[:] = data.subtree_com[self._track[spec.name]] + np.asarray(spec.lookat)
+        self._renderer.update_scene(data, camera=cam)
+        if self.visual == "fast":
+            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        img = self._renderer.render()
+        return np.ascontiguousarray(img[::-1, ::-1]) if spec.rotate_180 else img
+
+    def render_states(self, states: np.ndarray, view: str) -> np.ndarray:
+        """Render a sequence of recorded states from one view: uint8[T, H, W, 3]."""
+        frames = []
+        for s in states:
+            self.set_state(s)
+            frames.append(self.render(view))
+        return np.stack(frames) if frames else np.zeros((0, self._renderer.height, self._renderer.width, 3), np.uint8)
+
+    def close(self) -> None:
+        self._renderer.close()

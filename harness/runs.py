@@ -1,0 +1,288 @@
+"""Run directories: layout, atomic writes, metadata, eval table, checkpoints and resume detection.
+
+Layout: ``<out>/<suite>/<task>/<method>[/<variant>]/seed<k>/`` holding ``config.json``, ``meta.json``,
+``eval.csv``, ``progress.json``, ``summary.json`` (only when complete), ``checkpoint/`` and ``tb/``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import platform
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from harness.config import RunConfig, flatten, to_dict
+
+EVAL_COLUMNS = ("step", "return_mean", "return_std", "success_rate", "episodes")
+VERSIONED_PACKAGES = (
+    "mujoco", "metaworld", "gymnasium", "jax", "jaxlib", "flax", "sbx-rl", "stable-baselines3", "sb3-contrib",
+    "torch", "numpy", "dm-control",
+)
+# Keys that may differ between the stored config and a rerun without it being a different run.
+NON_IDENTITY_KEYS = ("out", "log.")
+
+
+def _current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _current_umask()
+
+
+class RunDirError(RuntimeError):
+    """A run directory that cannot be used as asked (different config, corrupt checkpoint...)."""
+
+
+def run_dir(cfg: RunConfig) -> Path:
+    """The directory of a run: ``<out>/<suite>/<task>/<method>[/<variant>]/seed<k>``."""
+    parts = [cfg.suite, cfg.task, cfg.method] + ([cfg.variant] if cfg.variant else []) + [f"seed{cfg.seed}"]
+    return Path(cfg.out).joinpath(*parts)
+
+
+# --- atomic file writes ---------------------------------------------------------------------------
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write via a temporary file in the same directory and rename, so readers never see half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.chmod(tmp, 0o666 & ~_UMASK)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def atomic_write_json(path: Path, obj: Any) -> None:
+    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False, default=_json_default) + "\n")
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise RunDirError(f"{path} is not valid JSON ({err}); delete it or rerun with --force") from None
+
+
+# --- metadata -------------------------------------------------------------------------------------
+
+
+def package_versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in VERSIONED_PACKAGES:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def git_commit() -> dict[str, Any]:
+    """Commit and dirty flag of the harness source tree (None outside a git checkout)."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                timeout=10, check=True).stdout.strip()
+        dirty = bool(subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                                    capture_output=True, text=True, timeout=10).stdout.strip())
+        return {"commit": commit, "dirty": dirty}
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+
+
+def run_meta(env_version: str) -> dict[str, Any]:
+    commit = git_commit()
+    return {
+        "git_commit": commit["commit"],
+        "git_dirty": commit["dirty"],
+        "versions": package_versions(),
+        "env_version": env_version,
+        "gl_backend": os.environ.get("MUJOCO_GL"),
+        "machine": {
+            "hostname": socket.gethostname(),
+            "platform": platform.platform(),
+            "processor": platform.machine(),
+            "cpus": os.cpu_count(),
+        },
+        "command": sys.argv,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+
+
+# --- the run directory ----------------------------------------------------------------------------
+
+
+@dataclass
+class RunDir:
+    """A run directory and its files."""
+
+    path: Path
+
+    @property
+    def config_path(self) -> Path:
+        return self.path / "config.json"
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.path / "checkpoint"
+
+    @property
+    def summary_path(self) -> Path:
+        return self.path / "summary.json"
+
+    @property
+    def eval_path(self) -> Path:
+        return self.path / "eval.csv"
+
+    def is_complete(self) -> bool:
+        return self.summary_path.is_file() and bool(read_json(self.summary_path).get("complete"))
+
+    def has_checkpoint(self) -> bool:
+        return (self.checkpoint_path / "state.json").is_file() or (
+            self.path / "checkpoint.old" / "state.json"
+        ).is_file()
+
+    def check_same_config(self, cfg: RunConfig) -> None:
+        """Fail when the directory holds a run of a different config (so results never mix)."""
+        if not self.config_path.is_file():
+            return
+        stored = flatten(read_json(self.config_path))
+        new = flatten(to_dict(cfg))
+        diff = [
+            k for k in sorted(set(stored) | set(new))
+            if not any(k == p or k.startswith(p) for p in NON_IDENTITY_KEYS) and stored.get(k) != new.get(k)
+        ]
+        if diff:
+            shown = "; ".join(f"{k}: stored {stored.get(k)!r}, now {new.get(k)!r}" for k in diff[:6])
+            raise RunDirError(
+                f"{self.path} holds a run with a different config ({shown}). Use another --out or --variant, "
+                "or --force to delete it and start over."
+            )
+
+    def create(self, cfg: RunConfig, env_version: str) -> None:
+        self.path.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(self.config_path, to_dict(cfg))
+        meta_path = self.path / "meta.json"
+        meta = run_meta(env_version)
+        if meta_path.is_file():  # keep the original creation record, note the resume
+            old = read_json(meta_path)
+            meta = {**old, "resumed": old.get("resumed", []) + [meta]}
+        atomic_write_json(meta_path, meta)
+
+    def wipe(self) -> None:
+        if self.path.exists():
+            shutil.rmtree(self.path)
+
+    # --- evaluation table ---
+    def read_eval(self) -> list[dict[str, float]]:
+        if not self.eval_path.is_file():
+            return []
+        with self.eval_path.open() as f:
+            return [{k: float(v) for k, v in row.items() if v not in ("", None)} for row in csv.DictReader(f)]
+
+    def write_eval(self, rows: list[dict[str, float]]) -> None:
+        cols = list(EVAL_COLUMNS) + sorted({k for r in rows for k in r} - set(EVAL_COLUMNS))
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: _fmt(r.get(k)) for k in cols})
+        atomic_write_text(self.eval_path, buf.getvalue())
+
+    def append_eval(self, row: dict[str, float]) -> None:
+        self.write_eval(self.read_eval() + [row])
+
+    def truncate_eval(self, max_step: int) -> None:
+        """Drop evaluation rows written after the checkpoint a resume starts from."""
+        rows = self.read_eval()
+        kept = [r for r in rows if r["step"] <= max_step]
+        if len(kept) != len(rows):
+            self.write_eval(kept)
+
+
+def _fmt(v: float | None) -> str:
+    if v is None:
+        return ""
+    if float(v).is_integer() and abs(v) < 1e15:
+        return str(int(v))
+    return f"{v:.6g}"
+
+
+# --- checkpoints ----------------------------------------------------------------------------------
+
+
+class CheckpointWriter:
+    """Writes a checkpoint into a fresh folder, then swaps it in with renames (crash-safe)."""
+
+    def __init__(self, run: RunDir) -> None:
+        self.run = run
+        self.tmp = Path(tempfile.mkdtemp(dir=run.path, prefix=".checkpoint-"))
+        os.chmod(self.tmp, 0o777 & ~_UMASK)
+
+    def file(self, name: str) -> Path:
+        return self.tmp / name
+
+    def commit(self, state: dict[str, Any]) -> None:
+        """Write ``state.json`` last (its presence marks the checkpoint complete) and swap folders."""
+        atomic_write_json(self.tmp / "state.json", state)
+        final, old = self.run.checkpoint_path, self.run.path / "checkpoint.old"
+        if old.exists():
+            shutil.rmtree(old)
+        if final.exists():
+            final.rename(old)
+        self.tmp.rename(final)
+        if old.exists():
+            shutil.rmtree(old)
+
+    def abort(self) -> None:
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def latest_checkpoint(run: RunDir) -> Path | None:
+    """The newest complete checkpoint folder (``checkpoint``, or ``checkpoint.old`` after a crash mid-swap)."""
+    for cand in (run.checkpoint_path, run.path / "checkpoint.old"):
+        if (cand / "state.json").is_file():
+            return cand
+    return None
+
+
+def clean_stale_tmp(run: RunDir) -> None:
+    """Remove half-written checkpoint folders left by a killed process."""
+    for p in run.path.glob(".checkpoint-*"):
+        shutil.rmtree(p, ignore_errors=True)
+    for p in run.path.glob(".*.tmp"):
+        p.unlink(missing_ok=True)

@@ -1,0 +1,68 @@
+"""``harness show``: a readable summary of one run directory, or a table of all runs under a folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from harness.runs import RunDir, RunDirError, latest_checkpoint, read_json
+
+
+def _status(run: RunDir) -> tuple[str, int, int]:
+    cfg = read_json(run.config_path)
+    total = int(cfg.get("steps") or 0)
+    if run.is_complete():
+        return "complete", int(read_json(run.summary_path).get("steps", total)), total
+    ckpt = latest_checkpoint(run)
+    done = int(read_json(ckpt / "state.json")["step"]) if ckpt else 0
+    return ("incomplete (resumable)" if ckpt else "incomplete (no checkpoint yet)"), done, total
+
+
+def show_one(path: Path) -> str:
+    run = RunDir(path)
+    cfg = read_json(run.config_path)
+    meta = read_json(path / "meta.json") if (path / "meta.json").is_file() else {}
+    status, done, total = _status(run)
+    lines = [
+        f"run        {path}",
+        f"task       {cfg['suite']}/{cfg['task']}",
+        f"method     {cfg['method']}{' / ' + cfg['variant'] if cfg.get('variant') else ''}"
+        f"{'  backbone ' + cfg['vlm']['backbone'] if cfg.get('vlm', {}).get('backbone') else ''}",
+        f"agent      {cfg['agent']['name']} ({cfg['agent']['backend']})   seed {cfg['seed']}   budget {cfg['budget']}",
+        f"status     {status}",
+        f"progress   {done:,} / {total:,} steps ({100.0 * done / max(total, 1):.1f}%)",
+    ]
+    if meta:
+        lines.append(f"env        {meta.get('env_version', '?')}")
+        lines.append(f"commit     {meta.get('git_commit') or '?'}{' (dirty)' if meta.get('git_dirty') else ''}")
+    rows = run.read_eval()
+    if rows:
+        last = rows[-1]
+        lines.append(
+            f"last eval  step {int(last['step']):,}: return {last['return_mean']:.2f} ± {last['return_std']:.2f}, "
+            f"success {last['success_rate']:.2f} over {int(last['episodes'])} episodes ({len(rows)} evaluations)"
+        )
+    else:
+        lines.append("last eval  none yet")
+    recordings = sorted((path / "recordings").glob("*.mcap")) if (path / "recordings").is_dir() else []
+    if recordings:
+        lines.append(f"recordings {len(recordings)} MCAP files in {path / 'recordings'}")
+        lines.extend(f"           {r.name}" for r in recordings[-5:])
+    return "\n".join(lines)
+
+
+def show(path: Path) -> str:
+    """One run's details, or one line per run found below ``path``."""
+    if not path.exists():
+        raise RunDirError(f"{path} does not exist")
+    if (path / "config.json").is_file():
+        return show_one(path)
+    runs = sorted(p.parent for p in path.rglob("config.json"))
+    if not runs:
+        raise RunDirError(f"no run directories (folders with config.json) under {path}")
+    out = []
+    for r in runs:
+        status, done, total = _status(RunDir(r))
+        rows = RunDir(r).read_eval()
+        last = f"success {rows[-1]['success_rate']:.2f} return {rows[-1]['return_mean']:.1f}" if rows else "-"
+        out.append(f"{str(r.relative_to(path)):<60} {status:<28} {done:>10,}/{total:<10,} {last}")
+    return "\n".join(out)

@@ -1,0 +1,369 @@
+"""One run: build env, method and agent; the callback that drives the method; evaluation; resume.
+
+The agent (SBX/SB3) owns the loop. `HarnessCallback` shapes each step's reward
+(r = r_task + w * r_VLM(s_t)), hands finished episodes to the method, refits and relabels between
+rollouts, evaluates and checkpoints at rollout boundaries (where a resume continues exactly).
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import tasks as task_registry
+from harness import agents as agent_lib
+from harness.config import RunConfig
+from harness.envs import SuccessReward, TrackedEnv
+from harness.evaluation import evaluate
+from harness.runs import (
+    CheckpointWriter,
+    RunDir,
+    RunDirError,
+    atomic_write_json,
+    clean_stale_tmp,
+    latest_checkpoint,
+    read_json,
+    run_dir,
+)
+from harness.state_io import load_tree, save_tree
+from methods import METHODS, Episode, RewardMethod, check_variant
+from tasks.base import TaskSpec
+
+CHECKPOINT_VERSION = 1
+
+
+@dataclass
+class RunResult:
+    """What `train` returns: where the run lives and how it ended."""
+
+    path: Path
+    status: str
+    """``complete`` (trained now), ``skipped`` (was complete already) or ``resumed`` (finished after resume)."""
+    steps: int
+    final: dict[str, float]
+
+
+def build_method(cfg: RunConfig, task: TaskSpec) -> RewardMethod:
+    check_variant(cfg.method, cfg.variant)
+    return METHODS.get(cfg.method)(cfg, task)
+
+
+def make_env_fn(task: TaskSpec, seed: int, record_physics: bool, sparse: bool) -> Any:
+    def _make() -> TrackedEnv:
+        env = task.make_env(seed)
+        if sparse:
+            env = SuccessReward(env)
+        return TrackedEnv(env, record_physics=record_physics, handles=task.handles)
+
+    return _make
+
+
+def _global_rng_state() -> dict[str, Any]:
+    state = {"numpy": _np_state_to_json(np.random.get_state()), "python": _py_state_to_json(random.getstate())}
+    try:
+        import torch
+
+        state["torch"] = torch.get_rng_state().tolist()
+    except ImportError:  # pragma: no cover
+        pass
+    return state
+
+
+def _set_global_rng_state(state: dict[str, Any]) -> None:
+    n = state["numpy"]
+    np.random.set_state((n[0], np.asarray(n[1], dtype=np.uint32), n[2], n[3], n[4]))
+    p = state["python"]
+    random.setstate((p[0], tuple(p[1]), p[2]))
+    if "torch" in state:
+        import torch
+
+        torch.set_rng_state(torch.tensor(state["torch"], dtype=torch.uint8))
+
+
+def _np_state_to_json(s: tuple) -> list:
+    return [s[0], s[1].tolist(), int(s[2]), int(s[3]), float(s[4])]
+
+
+def _py_state_to_json(s: tuple) -> list:
+    return [s[0], list(s[1]), s[2]]
+
+
+class HarnessCallback(BaseCallback):
+    """Drives the reward method, evaluation, checkpoints and progress from inside the agent's loop."""
+
+    def __init__(self, session: TrainingSession) -> None:
+        super().__init__(verbose=0)
+        self.s = session
+
+    def _on_rollout_start(self) -> None:
+        self.s.at_rollout_boundary()
+
+    def _on_rollout_end(self) -> None:
+        self.s.policy_keys = agent_lib.policy_key_snapshot(self.model)
+
+    def _on_step(self) -> bool:
+        s = self.s
+        infos = self.locals["infos"]
+        if s.method.shapes_reward:
+            rewards = self.locals["rewards"]  # the array the agent stores: shape it in place
+            r_vlm = s.method.reward(np.asarray(self.model._last_obs, dtype=np.float32))
+            for info, r in zip(infos, rewards, strict=True):
+                info["r_task"] = float(r)
+            rewards += s.method.weight * r_vlm
+        for rank, info in enumerate(infos):
+            record = info.get("episode_record")
+            if record is not None:
+                s.finish_episode(rank, record)
+        s.progress_tick()
+        return True
+
+    def _on_training_end(self) -> None:
+        self.s.finish()
+
+
+class TrainingSession:
+    """All state of one run in progress: env, eval env, agent, method, counters and the run directory."""
+
+    def __init__(self, cfg: RunConfig, task: TaskSpec, run: RunDir) -> None:
+        self.cfg, self.task, self.run = cfg, task, run
+        self.method = build_method(cfg, task)
+        sparse = cfg.variant == "sparse"
+        if sparse and task.metric != "success":
+            raise ValueError(f"variant 'sparse' needs a task with a success flag; {task.key} has none")
+        record = self.method.needs_physics
+        self.env = DummyVecEnv(
+            [make_env_fn(task, cfg.seed + rank, record, sparse) for rank in range(cfg.env.n_envs)]
+        )
+        self.eval_env = make_env_fn(task, cfg.seed + cfg.eval.seed_offset, False, False)()
+        self.eval_initial = self.eval_env.snapshot()
+        self.agent = agent_lib.build_agent(cfg.agent, self.env, cfg.seed, cfg.steps or 0, cfg.env.n_envs)
+        self.buffer: agent_lib.ShapedReplayBuffer = self.agent.replay_buffer
+        self.policy_keys: dict[str, np.ndarray] | None = agent_lib.policy_key_snapshot(self.agent)
+        self.episodes_seen = 0
+        self.last_eval_step = 0
+        self.last_ckpt_step = 0
+        self.started_at_step = 0
+        self.wall_start = time.time()
+        self.wall_before = 0.0  # wall time spent in earlier (killed) sessions of this run
+        self._bar: Any = None
+        self._setup_logger()
+
+    # --- setup ---
+    def _setup_logger(self) -> None:
+        from stable_baselines3.common.logger import configure
+
+        formats = ["tensorboard"] if self.cfg.log.tensorboard else []
+        self.agent.set_logger(configure(str(self.run.path / "tb") if formats else None, formats))
+
+    @property
+    def steps(self) -> int:
+        return int(self.agent.num_timesteps)
+
+    # --- the loop's hooks ---
+    def finish_episode(self, rank: int, record: dict[str, Any]) -> None:
+        ep = Episode(index=self.episodes_seen, env_rank=rank, end_step=self.steps, **record)
+        self.episodes_seen += 1
+        self.method.on_episode(ep)
+
+    def at_rollout_boundary(self) -> None:
+        step = self.steps
+        if step == self.started_at_step and step > 0:
+            return  # the boundary a resume starts from was handled before the checkpoint
+        report = self.method.update(step)
+        if report is not None:
+            if report.reward_changed:
+                n = self.buffer.relabel(self.method.reward, self.method.weight)
+                report.metrics["relabeled"] = float(n)
+            self._log_scalars("method", report.metrics, step)
+        if step >= self.last_eval_step + self.cfg.eval.every:
+            self.run_eval(step)
+        if step >= self.last_ckpt_step + self.cfg.checkpoint.every:
+            self.checkpoint(step)
+
+    def run_eval(self, step: int) -> dict[str, float]:
+        row = evaluate(self.agent, self.eval_env, self.cfg.eval.episodes, self.eval_initial,
+                       self.cfg.eval.deterministic, self.method)
+        row = {"step": float(step), **row, "wall_s": round(self.wall_elapsed(), 1)}
+        self.run.append_eval(row)
+        self.last_eval_step = step
+        self._log_scalars("eval", {k: v for k, v in row.items() if k not in ("step",)}, step)
+        if self._bar is not None:
+            self._bar.set_postfix(ret=f"{row['return_mean']:.1f}", succ=f"{row['success_rate']:.2f}", refresh=False)
+        return row
+
+    def _log_scalars(self, prefix: str, metrics: dict[str, float], step: int) -> None:
+        for k, v in metrics.items():
+            self.agent.logger.record(f"{prefix}/{k}", v)
+        self.agent.logger.dump(step)
+
+    def wall_elapsed(self) -> float:
+        return self.wall_before + time.time() - self.wall_start
+
+    def progress_tick(self) -> None:
+        if self._bar is not None:
+            self._bar.update(self.cfg.env.n_envs)
+
+    def finish(self) -> None:
+        step = self.steps
+        if self.last_eval_step < step:
+            self.run_eval(step)
+        self.checkpoint(step)
+        rows = self.run.read_eval()
+        final = rows[-1] if rows else {}
+        atomic_write_json(self.run.summary_path, {
+            "complete": True,
+            "steps": step,
+            "final": {k: final.get(k) for k in ("return_mean", "return_std", "success_rate")},
+            "evaluations": len(rows),
+            "episodes": self.episodes_seen,
+            "wall_time_s": round(self.wall_elapsed(), 2),
+            "method_diagnostics": self.method.diagnostics(),
+        })
+
+    # --- checkpoints ---
+    def checkpoint(self, step: int) -> None:
+        writer = CheckpointWriter(self.run)
+        try:
+            agent_lib.save_agent_state(self.agent, writer.file("agent.bin"), self.policy_keys)
+            if self.cfg.checkpoint.save_buffer:
+                np.savez(writer.file("buffer.npz"), **self.buffer.state_arrays())
+            snaps = [e.snapshot() for e in self.env.envs]
+            np.savez(writer.file("envs.npz"), **{f"actions_{i}": s["actions"] for i, s in enumerate(snaps)})
+            save_tree(self.method.state_dict(), writer.file("method"))
+            agent = self.agent
+            state = {
+                "version": CHECKPOINT_VERSION,
+                "step": step,
+                "n_updates": int(agent._n_updates),
+                "episode_num": int(agent._episode_num),
+                "episodes_seen": self.episodes_seen,
+                "last_eval_step": self.last_eval_step,
+                "wall_s": self.wall_elapsed(),
+                "buffer_rng": self.buffer.rng.bit_generator.state,
+                "action_space_rng": agent.action_space.np_random.bit_generator.state,
+                "global_rng": _global_rng_state(),
+                "last_episode_starts": np.asarray(agent._last_episode_starts).tolist(),
+                "ep_info_buffer": list(agent.ep_info_buffer or []),
+                "ep_success_buffer": [float(x) for x in (agent.ep_success_buffer or [])],
+                "envs": [{"rng": s["rng"], "seed": s["seed"]} for s in snaps],
+                "buffer_saved": self.cfg.checkpoint.save_buffer,
+            }
+            writer.commit(json.loads(json.dumps(state, default=_json_num)))
+        except BaseException:
+            writer.abort()
+            raise
+        self.last_ckpt_step = step
+
+    def restore(self, ckpt: Path) -> None:
+        """Load a checkpoint written by `checkpoint` into this freshly built session."""
+        try:
+            state = read_json(ckpt / "state.json")
+            if state.get("version") != CHECKPOINT_VERSION:
+                raise RunDirError(f"checkpoint {ckpt} has version {state.get('version')}, expected {CHECKPOINT_VERSION}")
+            agent_lib.load_agent_state(self.agent, ckpt / "agent.bin")
+            if state["buffer_saved"]:
+                with np.load(ckpt / "buffer.npz") as z:
+                    self.buffer.load_state_arrays(dict(z))
+            self.buffer.rng.bit_generator.state = state["buffer_rng"]
+            with np.load(ckpt / "envs.npz") as z:
+                actions = [z[f"actions_{i}"] for i in range(len(self.env.envs))]
+            self.method.load_state_dict(load_tree(ckpt / "method"))
+        except (OSError, KeyError, ValueError, EOFError) as err:
+            raise RunDirError(
+                f"checkpoint {ckpt} is unreadable or from another config ({type(err).__name__}: {err}). "
+                "Rerun with --force to start the run over."
+            ) from None
+        agent = self.agent
+        obs = [env.restore({"rng": e["rng"], "seed": e["seed"], "actions": a})
+               for env, e, a in zip(self.env.envs, state["envs"], actions, strict=True)]
+        agent._last_obs = np.stack(obs).astype(self.env.observation_space.dtype)
+        agent._last_episode_starts = np.asarray(state["last_episode_starts"], dtype=bool)
+        agent.num_timesteps = int(state["step"])
+        agent._n_updates = int(state["n_updates"])
+        agent._episode_num = int(state["episode_num"])
+        agent.action_space.np_random.bit_generator.state = state["action_space_rng"]
+        from collections import deque
+
+        agent.ep_info_buffer = deque(state["ep_info_buffer"], maxlen=agent._stats_window_size)
+        agent.ep_success_buffer = deque(state["ep_success_buffer"], maxlen=agent._stats_window_size)
+        _set_global_rng_state(state["global_rng"])
+        self.policy_keys = agent_lib.policy_key_snapshot(agent)
+        self.episodes_seen = int(state["episodes_seen"])
+        self.last_eval_step = int(state["last_eval_step"])
+        self.last_ckpt_step = int(state["step"])
+        self.started_at_step = int(state["step"])
+        self.wall_before = float(state.get("wall_s", 0.0))
+
+    # --- run it ---
+    def learn(self) -> None:
+        total = int(self.cfg.steps or 0)
+        remaining = total - self.steps
+        if self.cfg.log.progress:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, initial=self.steps, unit="step", dynamic_ncols=True, file=sys.stderr,
+                             desc=f"{self.task.key} {self.cfg.method} s{self.cfg.seed}", mininterval=1.0)
+        try:
+            if remaining > 0:
+                self.agent.learn(total_timesteps=remaining, callback=HarnessCallback(self),
+                                 reset_num_timesteps=self.steps == 0, log_interval=None)
+            else:
+                self.finish()
+        finally:
+            if self._bar is not None:
+                self._bar.close()
+            self.env.close()
+            self.eval_env.close()
+
+
+def _json_num(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
+    """Train and evaluate one run; resume an incomplete run, skip a complete one (unless ``force``)."""
+    task = task_registry.get_task(cfg.suite, cfg.task)
+    if cfg.steps is None:
+        from dataclasses import replace
+
+        cfg = replace(cfg, steps=task.paper_budget)
+    check_variant(cfg.method, cfg.variant)
+    run = RunDir(run_dir(cfg))
+    if force:
+        run.wipe()
+    if run.path.exists():
+        run.check_same_config(cfg)
+        if run.is_complete():
+            summary = read_json(run.summary_path)
+            log(f"[skip] {run.path} is complete ({summary.get('steps')} steps); --force reruns it")
+            return RunResult(run.path, "skipped", int(summary.get("steps", 0)), summary.get("final", {}))
+        clean_stale_tmp(run)
+    run.create(cfg, task.env_version)
+    session = TrainingSession(cfg, task, run)
+    ckpt = latest_checkpoint(run)
+    status = "complete"
+    if ckpt is not None:
+        session.restore(ckpt)
+        run.truncate_eval(session.steps)
+        status = "resumed"
+        log(f"[resume] {run.path} from step {session.steps}")
+    else:
+        run.write_eval([])
+    log(f"[run] {task.key} method={cfg.method}{'/' + cfg.variant if cfg.variant else ''} agent={cfg.agent.name} "
+        f"seed={cfg.seed} steps={cfg.steps} -> {run.path}")
+    session.learn()
+    summary = read_json(run.summary_path)
+    return RunResult(run.path, status, int(summary["steps"]), summary["final"])

@@ -1,0 +1,61 @@
+"""TaskSpec: everything the harness needs to know about a task, independent of any method."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from harness.rendering import CameraRig
+
+
+def mujoco_handles(env: Any) -> tuple[Any, Any]:
+    """(MjModel, MjData) of a gymnasium MuJoCo env, through any wrappers."""
+    inner = env.unwrapped
+    return inner.model, inner.data
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """A task of a suite: how to build its env, its prompt, cameras, metric and budgets."""
+
+    suite: str
+    """Suite name, e.g. ``cw10`` or ``humanoid``."""
+    name: str
+    """Task name inside the suite, e.g. ``window-close``."""
+    make_env: Callable[..., Any]
+    """``make_env(seed, render=False) -> gymnasium.Env``: one seeded env (seed = run seed + rank)."""
+    prompt: str
+    """The paper's text prompt for the VLM."""
+    camera_rig: CameraRig
+    """The task's views: four azimuth cameras (MVR) plus named extra cameras."""
+    metric: Literal["return", "success"]
+    """Headline metric: final-step success rate (MetaWorld) or episode return (humanoid)."""
+    episode_steps: int
+    """Control steps per episode (truncation)."""
+    paper_budget: int
+    """Environment steps of a paper-scale run."""
+    obs_dim: int
+    """Size of the flat observation vector."""
+    action_dim: int
+    """Size of the action vector (actions in [-1, 1])."""
+    success_bar: float | None = None
+    """Return that counts as solving the task (humanoid), None where success is a flag."""
+    max_return: float | None = None
+    """Largest achievable return, for normalised scores."""
+    description: str = ""
+    """One line for ``harness list tasks``."""
+    env_version: str = ""
+    """Simulator/environment version string stored with every result."""
+    handles: Callable[[Any], tuple[Any, Any]] = mujoco_handles
+    """``handles(env) -> (MjModel, MjData)`` for recording and re-rendering physics states."""
+    progress: Callable[[np.ndarray], np.ndarray] | None = None
+    """Optional ground-truth progress of observations[..., obs_dim] -> [...] (synthetic backbone)."""
+    extra: dict[str, Any] = field(default_factory=dict)
+    """Suite-specific facts (e.g. the MetaWorld env id)."""
+
+    @property
+    def key(self) -> str:
+        return f"{self.suite}/{self.name}"

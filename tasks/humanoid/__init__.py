@@ -1,0 +1,1 @@
+"""The nine HumanoidBench-style tasks on Unitree H1 (the ``humanoid`` suite)."""
