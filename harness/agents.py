@@ -75,15 +75,15 @@ class ShapedReplayBuffer(ReplayBuffer):
         """Transitions currently held (all envs)."""
         return (self.buffer_size if self.full else self.pos) * self.n_envs
 
-    def relabel(self, r_vlm: Callable[[np.ndarray], np.ndarray], weight: float) -> int:
-        """rewards = r_task + weight * r_vlm(observations) for every stored transition; returns the count."""
+    def relabel(self, r_vlm: Callable[[np.ndarray], np.ndarray], weight: float, task_scale: float = 1.0) -> int:
+        """rewards = task_scale * r_task + weight * r_vlm(obs) for every stored transition; returns the count."""
         rows = self.buffer_size if self.full else self.pos
         obs = self.observations[:rows].reshape(rows * self.n_envs, -1)
         flat_task = self.task_rewards[:rows].reshape(-1)
         out = self.rewards[:rows].reshape(-1)  # a view: writes land in the buffer
         for lo in range(0, len(obs), RELABEL_CHUNK):
             hi = min(lo + RELABEL_CHUNK, len(obs))
-            out[lo:hi] = flat_task[lo:hi] + weight * np.asarray(r_vlm(obs[lo:hi]), dtype=np.float32)
+            out[lo:hi] = task_scale * flat_task[lo:hi] + weight * np.asarray(r_vlm(obs[lo:hi]), dtype=np.float32)
         return rows * self.n_envs
 
     # --- checkpointing: plain arrays, no pickle ---------------------------------------------------

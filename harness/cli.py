@@ -68,6 +68,19 @@ def _parser() -> argparse.ArgumentParser:
     cfg.add_argument("--config", default=None, help="TOML or JSON file of overrides")
     cfg.add_argument("--resolved", action="store_true", help="print the resolved config as JSON")
 
+    rep = sub.add_parser("report", help="tables, aggregate metrics and plots from run directories",
+                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    rep.add_argument("runs_dir", help="root folder of run directories")
+    rep.add_argument("--format", dest="formats", action="append", default=None,
+                     help="md, latex, csv, png or pdf (repeatable; default md)")
+    rep.add_argument("--out", default=None, help="write the report files here (default: print Markdown only)")
+    rep.add_argument("--with-references", default=None,
+                     help="published reference rows beside ours: paper, tdmpc2, humanoidbench, simbav2, published, all")
+    rep.add_argument("--check", action="store_true",
+                     help="fail when a cell has fewer seeds than --min-seeds, or mixes env versions or budgets")
+    rep.add_argument("--min-seeds", type=int, default=None, help="seeds each reported cell must have")
+    rep.add_argument("--at-step", type=int, default=None, help="score runs at this step instead of their last eval")
+
     _add_optional_commands(sub)
     return p
 
@@ -147,7 +160,7 @@ def cmd_config(args: argparse.Namespace) -> int:
         cfg = resolve_config(parse_set_args(args.sets), args.config)
         print(json.dumps(to_dict(cfg), indent=2))
         return 0
-    for key, typ, default, doc in iter_keys():
+    for key, _typ, default, doc in iter_keys():
         shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
         print(f"{key:<40} {str(shown):<12} {doc}")
     return 0
@@ -160,7 +173,22 @@ def cmd_show(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"list": cmd_list, "run": cmd_run, "show": cmd_show, "config": cmd_config}
+def cmd_report(args: argparse.Namespace) -> int:
+    from reports import build_report
+
+    try:
+        result = build_report(Path(args.runs_dir), Path(args.out) if args.out else None,
+                              formats=tuple(args.formats or ["md"]), with_references=args.with_references,
+                              check=args.check, min_seeds=args.min_seeds, at_step=args.at_step)
+    except (ValueError, KeyError, FileNotFoundError, NotADirectoryError) as err:
+        raise CliError(str(err).strip("'\"")) from None
+    print(result.markdown)
+    for path in result.paths:
+        print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
+COMMANDS = {"list": cmd_list, "run": cmd_run, "show": cmd_show, "config": cmd_config, "report": cmd_report}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -140,6 +140,8 @@ class RenderConfig:
     """Image height in pixels."""
     visual: Literal["fast", "default"] = "fast"
     """MuJoCo visual preset: ``fast`` (no shadows/reflections/multisampling) or ``default``."""
+    record: bool = False
+    """Write each rendered episode to ``<run>/recordings/*.mcap`` (frames per view, states, scores)."""
 
     def validate(self) -> None:
         _positive(self, "width", "height")
@@ -157,11 +159,71 @@ class VlmConfig:
     """Clips per encoding batch."""
     weights: str | None = None
     """Explicit weights file; else the environment variable, then the cache."""
+    synthetic_bias: str = ""
+    """Synthetic backbone only: per-view score bias, e.g. ``az180=0.3,az000=-0.1``."""
+    synthetic_noise: float = 0.0
+    """Synthetic backbone only: standard deviation of the Gaussian score noise."""
 
     def validate(self) -> None:
         _positive(self, "batch_size")
         if not (self.device in ("auto", "cpu", "cuda") or self.device.startswith("cuda:")):
             raise ConfigError(f"vlm.device must be auto, cpu, cuda or cuda:N; got {self.device!r}")
+
+
+@dataclass(frozen=True)
+class MvrConfig:
+    """MVR (paper section 4 and appendix Table "Hyperparameters of MVR")."""
+
+    weight: float = 0.1
+    """w in r = r_task + w * r_VLM (the paper grid-searches 0.01, 0.1, 0.5)."""
+    render_every: int = 9
+    """T_render: film one of every this many finished episodes."""
+    segment_length: int = 64
+    """T_video: steps per video segment."""
+    segment_stride: int = 64
+    """Steps between segment starts (64: non-overlapping)."""
+    update_every: int = 100_000
+    """T_update: environment steps between refits of f (the buffer is relabeled after each)."""
+    dataset_size: int = 20_000
+    """Capacity of the segment dataset D (oldest out first)."""
+    reference_k: int = 10
+    """Size k of the reference set D_ref (top-k state sequences by video-text similarity)."""
+    hidden: int = 512
+    """Hidden width of g_state."""
+    embed_dim: int = 512
+    """Output width of g_state and of g_rel."""
+    lr: float = 5e-4
+    """AdamW learning rate of the relevance model."""
+    weight_decay: float = 1e-3
+    """AdamW weight decay of the relevance model."""
+    batch_pairs: int = 256
+    """Segment pairs per gradient step."""
+    pairs_per_epoch: int = 12_800
+    """Pairs per training epoch."""
+    max_epochs: int = 50
+    """Upper bound on epochs per update (early stopping usually ends sooner)."""
+    patience: int = 5
+    """Epochs without validation improvement before stopping."""
+    val_fraction: float = 0.05
+    """Held-out fraction of D's state sequences for early stopping and diagnostics."""
+    min_segments: int = 16
+    """Segments D must hold before the first fit."""
+    score_scale: float = 1.0
+    """Multiplier of psi differences in h_vid = sigma(scale * (psi_i - psi_j)); 1 in the paper, 100 in its code."""
+    states_per_segment: int = 0
+    """States per segment entering its mean during training (0: all; fewer is faster on CPU)."""
+    table_points: int = 4097
+    """Grid points of the tabulated r_VLM = G(f) over [-1, 1]."""
+    views: tuple[str, ...] = ()
+    """Views to draw from (empty: the task rig's four azimuth views); variants override."""
+
+    def validate(self) -> None:
+        _positive(self, "render_every", "segment_length", "segment_stride", "update_every", "dataset_size",
+                  "reference_k", "hidden", "embed_dim", "batch_pairs", "pairs_per_epoch", "max_epochs", "patience",
+                  "min_segments", "table_points")
+        _in_range(self, "val_fraction", 0.0, 0.5)
+        if self.min_segments < 4:
+            raise ConfigError(f"mvr.min_segments must be >= 4 (pairs and a validation split), got {self.min_segments}")
 
 
 @dataclass(frozen=True)
@@ -206,6 +268,8 @@ class RunConfig:
     """Rendering for VLM methods."""
     vlm: VlmConfig = field(default_factory=VlmConfig)
     """VLM backbone."""
+    mvr: MvrConfig = field(default_factory=MvrConfig)
+    """MVR method settings."""
     log: LogConfig = field(default_factory=LogConfig)
     """Logging."""
 
@@ -288,6 +352,8 @@ def describe_type(typ: Any) -> str:
         inner = [describe_type(a) for a in get_args(typ) if a is not type(None)]
         return " or ".join(inner) + " or none"
     if origin is tuple:
+        if get_args(typ)[0] is str:
+            return "comma-separated names, e.g. az000,az180"
         return "comma-separated integers, e.g. 256,256,256"
     return {int: "an integer", float: "a number", bool: "true or false", str: "a string"}.get(typ, str(typ))
 
@@ -308,6 +374,8 @@ def parse_value(key: str, typ: Any, raw: Any) -> Any:
     if origin is tuple:
         try:
             items = raw if isinstance(raw, list | tuple) else [s for s in str(raw).replace(" ", "").split(",") if s]
+            if get_args(typ)[0] is str:
+                return tuple(str(x) for x in items)
             return tuple(int(x) for x in items)
         except (TypeError, ValueError):
             raise ConfigError(f"{key}={raw!r} is not valid; expected {describe_type(typ)}") from None
@@ -399,7 +467,8 @@ def load_config_file(path: str | Path) -> dict[str, Any]:
     try:
         data = json.loads(text) if p.suffix == ".json" else tomllib.loads(text)
     except (json.JSONDecodeError, tomllib.TOMLDecodeError) as err:
-        raise ConfigError(f"config file {str(p)!r} is not valid {'JSON' if p.suffix == '.json' else 'TOML'}: {err}")
+        kind = "JSON" if p.suffix == ".json" else "TOML"
+        raise ConfigError(f"config file {str(p)!r} is not valid {kind}: {err}") from None
     return flatten(data)
 
 

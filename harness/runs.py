@@ -226,12 +226,39 @@ class RunDir:
     def append_eval(self, row: dict[str, float]) -> None:
         self.write_eval(self.read_eval() + [row])
 
+    @property
+    def updates_path(self) -> Path:
+        return self.path / "updates.csv"
+
+    def read_updates(self) -> list[dict[str, float]]:
+        """Rows of ``updates.csv``: one per reward-model update (losses, sizes, diagnostics)."""
+        if not self.updates_path.is_file():
+            return []
+        with self.updates_path.open() as f:
+            return [{k: float(v) for k, v in row.items() if v not in ("", None)} for row in csv.DictReader(f)]
+
+    def append_updates(self, row: dict[str, float]) -> None:
+        rows = self.read_updates() + [row]
+        cols = ["step"] + sorted({k for r in rows for k in r} - {"step"})
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=cols)
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: _fmt(r.get(k)) for k in cols})
+        atomic_write_text(self.updates_path, buf.getvalue())
+
     def truncate_eval(self, max_step: int) -> None:
         """Drop evaluation rows written after the checkpoint a resume starts from."""
         rows = self.read_eval()
         kept = [r for r in rows if r["step"] <= max_step]
         if len(kept) != len(rows):
             self.write_eval(kept)
+        updates = self.read_updates()
+        if any(r["step"] > max_step for r in updates):
+            self.updates_path.unlink()
+            for r in updates:
+                if r["step"] <= max_step:
+                    self.append_updates(r)
 
 
 def _fmt(v: float | None) -> str:

@@ -35,6 +35,7 @@ from harness.runs import (
     run_dir,
 )
 from harness.state_io import load_tree, save_tree
+from harness.video import VideoScorer
 from methods import METHODS, Episode, RewardMethod, check_variant
 from tasks.base import TaskSpec
 
@@ -118,6 +119,7 @@ class HarnessCallback(BaseCallback):
             r_vlm = s.method.reward(np.asarray(self.model._last_obs, dtype=np.float32))
             for info, r in zip(infos, rewards, strict=True):
                 info["r_task"] = float(r)
+            rewards *= s.method.task_reward_scale
             rewards += s.method.weight * r_vlm
         for rank, info in enumerate(infos):
             record = info.get("episode_record")
@@ -145,6 +147,11 @@ class TrainingSession:
         )
         self.eval_env = make_env_fn(task, cfg.seed + cfg.eval.seed_offset, False, False)()
         self.eval_initial = self.eval_env.snapshot()
+        self.scorer: VideoScorer | None = None
+        if self.method.backbone is not None:  # built now, so missing weights fail before training starts
+            model, _ = task.handles(self.env.envs[0])
+            self.scorer = VideoScorer(cfg, task, self.method.backbone, model, length=cfg.mvr.segment_length,
+                                      stride=cfg.mvr.segment_stride, run_dir=run.path, record=cfg.render.record)
         self.agent = agent_lib.build_agent(cfg.agent, self.env, cfg.seed, cfg.steps or 0, cfg.env.n_envs)
         self.buffer: agent_lib.ShapedReplayBuffer = self.agent.replay_buffer
         self.policy_keys: dict[str, np.ndarray] | None = agent_lib.policy_key_snapshot(self.agent)
@@ -173,6 +180,9 @@ class TrainingSession:
         ep = Episode(index=self.episodes_seen, env_rank=rank, end_step=self.steps, **record)
         self.episodes_seen += 1
         self.method.on_episode(ep)
+        views = self.method.wants_render(ep)
+        if views and self.scorer is not None:
+            self.method.on_segments(self.scorer.score_episode(ep, views))
 
     def at_rollout_boundary(self) -> None:
         step = self.steps
@@ -181,8 +191,11 @@ class TrainingSession:
         report = self.method.update(step)
         if report is not None:
             if report.reward_changed:
-                n = self.buffer.relabel(self.method.reward, self.method.weight)
+                t0 = time.perf_counter()
+                n = self.buffer.relabel(self.method.reward, self.method.weight, self.method.task_reward_scale)
                 report.metrics["relabeled"] = float(n)
+                report.metrics["relabel_s"] = time.perf_counter() - t0
+            self.run.append_updates({"step": float(step), **report.metrics})
             self._log_scalars("method", report.metrics, step)
         if step >= self.last_eval_step + self.cfg.eval.every:
             self.run_eval(step)
@@ -268,7 +281,9 @@ class TrainingSession:
         try:
             state = read_json(ckpt / "state.json")
             if state.get("version") != CHECKPOINT_VERSION:
-                raise RunDirError(f"checkpoint {ckpt} has version {state.get('version')}, expected {CHECKPOINT_VERSION}")
+                raise RunDirError(
+                    f"checkpoint {ckpt} has version {state.get('version')}, expected {CHECKPOINT_VERSION}"
+                )
             agent_lib.load_agent_state(self.agent, ckpt / "agent.bin")
             if state["buffer_saved"]:
                 with np.load(ckpt / "buffer.npz") as z:
@@ -323,6 +338,8 @@ class TrainingSession:
                 self._bar.close()
             self.env.close()
             self.eval_env.close()
+            if self.scorer is not None:
+                self.scorer.close()
 
 
 def _json_num(obj: Any) -> Any:

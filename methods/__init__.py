@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from harness.registry import Registry, UnknownNameError
 from methods.base import Episode, RewardMethod, Segment, UpdateReport
+from methods.mvr import MVR, MVR_VARIANTS
 from methods.task_only import TaskOnly
 
 METHODS: Registry[type[RewardMethod]] = Registry("method")
@@ -11,6 +12,8 @@ VARIANTS: dict[str, tuple[str, ...]] = {}
 
 METHODS.register("task-only", TaskOnly, "TQC/SAC on the task reward only (no VLM, no rendering)")
 VARIANTS["task-only"] = ("sparse",)
+METHODS.register("mvr", MVR, "MVR: state relevance from multi-view video comparisons, r = r_task + w*r_VLM")
+VARIANTS["mvr"] = MVR_VARIANTS
 
 
 def check_variant(method: str, variant: str | None) -> None:

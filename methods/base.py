@@ -76,6 +76,10 @@ class RewardMethod(ABC):
     """w in r = r_task + w * r_VLM."""
     shapes_reward: bool = False
     """False lets the harness skip the per-step call entirely (task-only)."""
+    task_reward_scale: float = 1.0
+    """Multiplier of r_task in the stored reward (0 for VLM-only ablations)."""
+    backbone: str | None = None
+    """Backbone name the harness builds a `VideoScorer` for (None: the method renders nothing)."""
 
     def __init__(self, cfg: RunConfig, task: TaskSpec) -> None:
         self.cfg, self.task = cfg, task
@@ -84,14 +88,14 @@ class RewardMethod(ABC):
     def reward(self, states: np.ndarray) -> np.ndarray:
         """r_VLM of a batch of states float32[B, obs_dim] -> float32[B] (vectorised)."""
 
-    def on_episode(self, episode: Episode) -> None:
+    def on_episode(self, episode: Episode) -> None:  # noqa: B027  (optional hook)
         """Called for every finished training episode."""
 
-    def wants_render(self, episode: Episode) -> str | None:
-        """The view to render this finished episode from, or None to skip rendering it."""
+    def wants_render(self, episode: Episode) -> list[str] | None:
+        """The views to render this finished episode from (usually one), or None to skip rendering it."""
         return None
 
-    def on_segments(self, segments: list[Segment]) -> None:
+    def on_segments(self, segments: list[Segment]) -> None:  # noqa: B027  (optional hook)
         """Called with the scored segments of a rendered episode."""
 
     def update(self, step: int) -> UpdateReport | None:
@@ -101,13 +105,13 @@ class RewardMethod(ABC):
     @property
     def needs_physics(self) -> bool:
         """Whether episodes must carry recorded physics states (methods that render)."""
-        return False
+        return self.backbone is not None
 
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to resume: arrays, numbers and nested dicts (saved with numpy/JSON)."""
         return {}
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
+    def load_state_dict(self, state: dict[str, Any]) -> None:  # noqa: B027  (optional hook)
         """Inverse of `state_dict`."""
 
     def diagnostics(self) -> dict[str, float]:

@@ -1,0 +1,36 @@
+# mvr-harness: `make demo` trains a short real run; `make test` runs the test suite.
+# Both create .venv when missing and install everything first (pip, and OSMesa on CPU-only Debian).
+
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+# The CPU wheel here; on GPU machines the same pin resolves to PyPI's CUDA build.
+TORCH_SPEC ?= torch==2.13.0
+PYTEST_ARGS ?=
+export XLA_FLAGS ?= --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1
+
+.PHONY: install demo test lint clean-demo
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q "$(TORCH_SPEC)"
+	$(PY) -m pip install -q -e ".[dev]" "$(TORCH_SPEC)"
+	@bash scripts/install-gl.sh
+	@touch $(STAMP)
+
+demo: install
+	$(VENV)/bin/harness run --method task-only --suite cw10 --task window-close --seed 0 \
+		--budget smoke --out runs/demo --force
+	@echo ""
+	@echo "Demo results: runs/demo/cw10/window-close/task-only/seed0 (eval.csv, summary.json, tb/)"
+	@echo "Inspect with: $(VENV)/bin/harness show runs/demo/cw10/window-close/task-only/seed0"
+
+test: install
+	$(VENV)/bin/ruff check .
+	$(PY) -m pytest -q $(PYTEST_ARGS)
+
+lint: install
+	$(VENV)/bin/ruff check .

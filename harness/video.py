@@ -1,0 +1,102 @@
+"""From a finished episode to scored segments: cut, render only the needed frames, encode, score, record.
+
+This is the shared machinery of every VLM reward method (DESIGN.md steps 4-5): a method says which
+episode to film from which views; `VideoScorer` returns `Segment`s (states in time order, view,
+normalised video embedding, video-text similarity).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from harness.backbones import make_backbone
+from harness.config import RunConfig
+from harness.rendering import SceneRenderer
+from harness.segments import render_segments, segment_starts, segment_states
+from methods.base import Episode, Segment
+from tasks.base import TaskSpec
+
+
+def parse_view_bias(text: str) -> dict[str, float]:
+    """``"az180=0.3,az000=-0.1"`` -> ``{"az180": 0.3, "az000": -0.1}`` (synthetic backbone bias per view)."""
+    out: dict[str, float] = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        view, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"vlm.synthetic_bias expects view=value pairs, e.g. az180=0.3; got {item!r}")
+        out[view.strip()] = float(value)
+    return out
+
+
+class VideoScorer:
+    """Renders episodes from recorded physics states and scores their segments with a backbone."""
+
+    def __init__(self, cfg: RunConfig, task: TaskSpec, backbone: str, model: Any, *, length: int = 64,
+                 stride: int = 64, run_dir: Path | None = None, record: bool = False) -> None:
+        self.cfg, self.task, self.model = cfg, task, model
+        self.length, self.stride = length, stride
+        options: dict[str, Any] = {}
+        if backbone == "synthetic":
+            options = {"view_bias": parse_view_bias(cfg.vlm.synthetic_bias), "noise": cfg.vlm.synthetic_noise,
+                       "seed": cfg.seed}
+        self.backbone = make_backbone(backbone, device=cfg.vlm.device, batch_size=cfg.vlm.batch_size,
+                                      weights=cfg.vlm.weights, task=task, **options)
+        self.text = None if self.backbone.is_synthetic else self.backbone.prompt_embedding(task.prompt)
+        self._renderer: SceneRenderer | None = None
+        self.run_dir, self.record = run_dir, record
+        self.frames_rendered = 0
+        self.clips_encoded = 0
+
+    @property
+    def renderer(self) -> SceneRenderer:
+        if self._renderer is None:
+            r = self.cfg.render
+            self._renderer = SceneRenderer(self.model, self.task.camera_rig, r.width, r.height, r.visual)
+        return self._renderer
+
+    def score_episode(self, ep: Episode, views: list[str]) -> list[Segment]:
+        """Segments of ``ep`` from each of ``views`` (several views: the all-view ablation, cost x views)."""
+        states = segment_states(ep.observations, self.length, self.stride)
+        starts = segment_starts(len(ep.observations), self.length, self.stride)
+        if not starts:
+            return []
+        out: list[Segment] = []
+        frames = None
+        if self.backbone.is_synthetic:
+            scored = {v: self.backbone.encode_states(states, v) for v in views}  # type: ignore[attr-defined]
+        else:
+            if ep.physics is None:
+                raise RuntimeError("this episode carries no physics states: the method must set needs_physics")
+            n_frames = max(1, int(self.backbone.frames_per_clip))
+            frames = render_segments(self.renderer, ep.physics, views, length=self.length, stride=self.stride,
+                                     n_frames=n_frames)
+            scored = {}
+            for v in views:
+                emb = self.backbone.encode_video(frames[v].frames)
+                scored[v] = (emb, self.backbone.similarity(emb, self.text))
+                self.frames_rendered += int(frames[v].frames.shape[0] * frames[v].frames.shape[1])
+                self.clips_encoded += len(emb)
+        for v in views:
+            emb, score = scored[v]
+            for k, start in enumerate(starts):
+                out.append(Segment(states=states[k], view=v, embedding=np.asarray(emb[k], np.float32),
+                                   score=float(score[k]), episode_index=ep.index, start=int(start)))
+        if self.record and self.run_dir is not None and frames is not None:
+            self._record(ep, frames, out)
+        return out
+
+    def _record(self, ep: Episode, frames: dict[str, Any], segments: list[Segment]) -> None:
+        from harness.recording import SegmentScore, record_episode, recording_path
+
+        scores = [SegmentScore(s.start, self.length, s.view, s.score, self.backbone.name) for s in segments]
+        record_episode(recording_path(self.run_dir, ep.index), frames=frames, obs=ep.observations,
+                       task_rewards=ep.task_rewards, physics_states=ep.physics, segment_scores=scores,
+                       metadata={"task": self.task.key, "prompt": self.task.prompt, "backbone": self.backbone.name,
+                                 "end_step": str(ep.end_step)})
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()

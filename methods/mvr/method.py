@@ -1,0 +1,254 @@
+"""The MVR reward method: schedule, variants, reward evaluation, diagnostics and checkpoint state."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import torch
+
+from methods.base import Episode, RewardMethod, Segment, UpdateReport
+from methods.mvr.data import ReferenceSet, SegmentDataset
+from methods.mvr.relevance import NumpyRelevance, RelevanceModel
+from methods.mvr.reward import TabulatedReward
+from methods.mvr.trainer import FitSettings, fit
+
+AZIMUTHS = (0, 90, 180, 270)
+MVR_VARIANTS = (
+    "no-reg", "no-reference", "direct", "clip", "views-1", "views-2", "views-3", "views-4",
+    *(f"view-{a}" for a in AZIMUTHS), "all-view", "attention", "vlm-only", "sparse", "hand-camera",
+)
+DEFAULT_BACKBONE = "viclip-l"
+CLIP_BACKBONE = "clip:ViT-H-14/laion2b_s32b_b79k"
+
+
+@dataclass(frozen=True)
+class VariantSpec:
+    """What a named variant changes relative to MVR as the paper defines it."""
+
+    use_reg: bool = True
+    objective: str = "matching"
+    reference: bool = True
+    attention: bool = False
+    all_views: bool = False
+    task_reward_scale: float = 1.0
+    n_views: int | None = None
+    fixed_view: str | None = None
+    hand_camera: bool = False
+    backbone: str | None = None
+
+
+def variant_spec(variant: str | None) -> VariantSpec:
+    """The changes a variant makes; views-N takes the first N of az000, az090, az180, az270."""
+    v = VariantSpec()
+    if variant is None or variant == "sparse":  # sparse changes the env's task reward only
+        return v
+    if variant not in MVR_VARIANTS:
+        raise ValueError(f"unknown MVR variant {variant!r}; valid: {', '.join(MVR_VARIANTS)}")
+    if variant.startswith("views-"):
+        return replace(v, n_views=int(variant.split("-")[1]))
+    if variant.startswith("view-"):
+        return replace(v, fixed_view=f"az{int(variant.split('-')[1]):03d}")
+    return {
+        "no-reg": replace(v, use_reg=False),
+        "no-reference": replace(v, reference=False),
+        "direct": replace(v, objective="direct", use_reg=False),
+        "clip": replace(v, backbone=CLIP_BACKBONE),
+        "all-view": replace(v, all_views=True),
+        "attention": replace(v, attention=True),
+        "vlm-only": replace(v, task_reward_scale=0.0),
+        "hand-camera": replace(v, hand_camera=True),
+    }[variant]
+
+
+def _pearson(x: list[float], y: list[float]) -> float:
+    a, b = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    if len(a) < 3 or a.std() == 0 or b.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+class MVR(RewardMethod):
+    """State relevance learned from multi-view video comparisons; reward = log-likelihood against D_ref."""
+
+    name = "mvr"
+    shapes_reward = True
+
+    def __init__(self, cfg: Any, task: Any) -> None:
+        super().__init__(cfg, task)
+        m = cfg.mvr
+        self.spec = variant_spec(cfg.variant)
+        self.weight = m.weight
+        self.task_reward_scale = self.spec.task_reward_scale
+        self.backbone = cfg.vlm.backbone or self.spec.backbone or DEFAULT_BACKBONE
+        self.views = self._views(m.views, task)
+        self.rng = np.random.default_rng([cfg.seed, 0x4D5652])
+        torch.manual_seed(cfg.seed)
+        self.model = RelevanceModel(task.obs_dim, m.hidden, m.embed_dim, attention=self.spec.attention)
+        self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=m.lr, weight_decay=m.weight_decay)
+        self.settings = FitSettings(
+            lr=m.lr, weight_decay=m.weight_decay, batch_pairs=m.batch_pairs, pairs_per_epoch=m.pairs_per_epoch,
+            max_epochs=m.max_epochs, patience=m.patience, val_fraction=m.val_fraction, score_scale=m.score_scale,
+            use_reg=self.spec.use_reg, objective=self.spec.objective, states_per_segment=m.states_per_segment,
+        )
+        self.dataset = SegmentDataset(m.dataset_size)
+        self.reference = ReferenceSet(m.reference_k)
+        self.f: NumpyRelevance | None = None
+        self.table: TabulatedReward | None = None
+        self.next_update = m.update_every
+        self.updates = 0
+        self._fresh: dict[str, list[float]] = {"abs_r": [], "f": [], "ret": [], "succ": []}
+        self._scored: dict[str, list[float]] = {"psi": [], "ret": [], "succ": []}
+
+    def _views(self, configured: tuple[str, ...], task: Any) -> list[str]:
+        rig = task.camera_rig
+        views = list(configured) or rig.mvr_views()
+        if self.spec.n_views is not None:
+            views = [f"az{a:03d}" for a in AZIMUTHS[: self.spec.n_views]]
+        if self.spec.fixed_view is not None:
+            views = [self.spec.fixed_view]
+        if self.spec.hand_camera:
+            if "hand" not in rig.extra:
+                raise ValueError(f"variant 'hand-camera' needs a hand camera; {task.key}'s rig has none")
+            views = views + [rig.extra["hand"]]
+        for v in views:
+            rig.get(v)  # fails naming the rig's views
+        return views
+
+    # --- reward ---
+    def relevance(self, states: np.ndarray) -> np.ndarray:
+        """f(s) of a batch of states (zeros before the first fit)."""
+        if self.f is None:
+            return np.zeros(len(states), np.float32)
+        return self.f(states)
+
+    def reward(self, states: np.ndarray) -> np.ndarray:
+        if self.f is None:
+            return np.zeros(len(states), np.float32)
+        f = self.f(states)
+        if not self.spec.reference:
+            return f.astype(np.float32)
+        assert self.table is not None
+        return self.table(f)
+
+    # --- data ---
+    def wants_render(self, episode: Episode) -> list[str] | None:
+        if episode.index % self.cfg.mvr.render_every:
+            return None
+        if self.spec.all_views:
+            return list(self.views)
+        return [self.views[int(self.rng.integers(len(self.views)))]]
+
+    def on_episode(self, episode: Episode) -> None:
+        self._last_episode = episode
+        if self.f is None:
+            return
+        r = self.reward(episode.observations)
+        self._fresh["abs_r"].append(float(np.abs(r).mean()))
+        self._fresh["f"].append(float(self.relevance(episode.observations).mean()))
+        self._fresh["ret"].append(episode.task_return)
+        self._fresh["succ"].append(float(episode.successes[-1]) if len(episode.successes) else 0.0)
+
+    def on_segments(self, segments: list[Segment]) -> None:
+        if not segments:
+            return
+        states = np.stack([s.states for s in segments])
+        seq = np.array([s.episode_index * 1_000_000 + s.start for s in segments], np.int64)
+        view_ids = np.array([self.views.index(s.view) if s.view in self.views else -1 for s in segments])
+        self.dataset.add(states, view_ids, np.stack([s.embedding for s in segments]),
+                         np.array([s.score for s in segments], np.float32), seq)
+        self.reference.update(states, np.array([s.score for s in segments]), seq)
+        ep = getattr(self, "_last_episode", None)
+        if ep is not None and ep.index == segments[0].episode_index:
+            self.note_scored_episode(ep, segments)
+
+    # --- learning ---
+    def update(self, step: int) -> UpdateReport | None:
+        if step < self.next_update:
+            return None
+        while self.next_update <= step:
+            self.next_update += self.cfg.mvr.update_every
+        metrics: dict[str, float] = {"dataset_size": float(len(self.dataset)),
+                                     "reference_size": float(len(self.reference))}
+        metrics.update(self._diagnostics_since_last())
+        if len(self.dataset) < self.cfg.mvr.min_segments:
+            metrics["skipped_too_few_segments"] = 1.0
+            return UpdateReport(step, reward_changed=False, metrics=metrics)
+        result = fit(self.model, self.optimizer, self.dataset, self.settings, self.rng)
+        metrics.update({k: float(v) for k, v in result.items()})
+        self.refresh()
+        self.updates += 1
+        metrics["updates"] = float(self.updates)
+        if self.table is not None:
+            metrics["reference_f_mean"] = float(self.table.f_ref.mean())
+        return UpdateReport(step, reward_changed=True, metrics=metrics)
+
+    def refresh(self) -> None:
+        """Export f to numpy and recompute the reference set's f values and the r_VLM table."""
+        self.f = NumpyRelevance(self.model)
+        if len(self.reference):
+            self.table = TabulatedReward(self.f(self.reference.flat_states()), self.cfg.mvr.table_points)
+
+    def _diagnostics_since_last(self) -> dict[str, float]:
+        out: dict[str, float] = {}
+        fr, sc = self._fresh, self._scored
+        if fr["abs_r"]:
+            out["fresh_abs_r_vlm"] = float(np.mean(fr["abs_r"]))
+            out["corr_f_return"] = _pearson(fr["f"], fr["ret"])
+            out["corr_f_success"] = _pearson(fr["f"], fr["succ"])
+        if sc["psi"]:
+            out["corr_psi_return"] = _pearson(sc["psi"], sc["ret"])
+            out["corr_psi_success"] = _pearson(sc["psi"], sc["succ"])
+        self._fresh = {k: [] for k in fr}
+        self._scored = {k: [] for k in sc}
+        return out
+
+    def note_scored_episode(self, episode: Episode, segments: list[Segment]) -> None:
+        """Record an episode's mean psi beside its return (for the psi-return correlation)."""
+        if segments:
+            self._scored["psi"].append(float(np.mean([s.score for s in segments])))
+            self._scored["ret"].append(episode.task_return)
+            self._scored["succ"].append(float(episode.successes[-1]) if len(episode.successes) else 0.0)
+
+    def diagnostics(self) -> dict[str, float]:
+        return {"updates": float(self.updates), "dataset_size": float(len(self.dataset)),
+                "reference_size": float(len(self.reference))}
+
+    # --- checkpoint ---
+    def state_dict(self) -> dict[str, Any]:
+        opt = self.optimizer.state_dict()
+        return {
+            "model": {k: v.detach().cpu().numpy() for k, v in self.model.state_dict().items()},
+            "optimizer": {
+                "state": {str(k): {n: (t.detach().cpu().numpy() if torch.is_tensor(t) else t) for n, t in v.items()}
+                          for k, v in opt["state"].items()},
+                "param_groups": opt["param_groups"],
+            },
+            "dataset": self.dataset.state_dict(),
+            "reference": self.reference.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "next_update": self.next_update,
+            "updates": self.updates,
+            "fitted": self.f is not None,
+            "fresh": self._fresh,
+            "scored": self._scored,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.model.load_state_dict({k: torch.from_numpy(np.asarray(v)) for k, v in state["model"].items()})
+        opt = state["optimizer"]
+        self.optimizer.load_state_dict({
+            "state": {int(k): {n: (torch.from_numpy(np.asarray(t)) if isinstance(t, np.ndarray) else t)
+                               for n, t in v.items()} for k, v in opt["state"].items()},
+            "param_groups": opt["param_groups"],
+        })
+        self.dataset.load_state_dict(state["dataset"])
+        self.reference.load_state_dict(state["reference"])
+        self.rng.bit_generator.state = state["rng"]
+        self.next_update = int(state["next_update"])
+        self.updates = int(state["updates"])
+        self._fresh = {k: list(v) for k, v in state["fresh"].items()}
+        self._scored = {k: list(v) for k, v in state["scored"].items()}
+        if state["fitted"]:
+            self.refresh()

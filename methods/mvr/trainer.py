@@ -1,0 +1,124 @@
+"""Fitting the relevance model on D: pairs of segments (any views), L_rel = L_matching + L_reg, early stopping."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from methods.mvr.data import SegmentDataset
+from methods.mvr.relevance import RelevanceModel, direct_loss, matching_loss, regularisation_loss
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """What one fit does (filled from the mvr config section and the variant)."""
+
+    lr: float = 5e-4
+    weight_decay: float = 1e-3
+    batch_pairs: int = 256
+    pairs_per_epoch: int = 12_800
+    max_epochs: int = 50
+    patience: int = 5
+    val_fraction: float = 0.05
+    score_scale: float = 1.0
+    use_reg: bool = True
+    objective: str = "matching"  # or "direct"
+    states_per_segment: int = 0  # 0: all T states of a segment enter its mean (the paper); else a random subset
+
+
+def sample_pairs(n: int, count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` ordered pairs (i, j), i != j, uniform over 0..n-1."""
+    i = rng.integers(0, n, size=count)
+    j = (i + rng.integers(1, n, size=count)) % n
+    return i, j
+
+
+def _batch_loss(model: RelevanceModel, seg: torch.Tensor, emb: torch.Tensor, psi: torch.Tensor,
+                i: np.ndarray, j: np.ndarray, s: FitSettings) -> tuple[torch.Tensor, dict[str, float]]:
+    uniq, inv = np.unique(np.concatenate([i, j]), return_inverse=True)
+    f, gbar = model.segment_summary(seg[uniq])
+    fi, fj = f[inv[: len(i)]], f[inv[len(i):]]
+    if s.objective == "direct":
+        loss = direct_loss(f, psi[uniq])
+        return loss, {"direct": float(loss.detach())}
+    lm = matching_loss(fi, fj, psi[i], psi[j], s.score_scale)
+    terms = {"matching": float(lm.detach())}
+    loss = lm
+    if s.use_reg:
+        gi, gj = gbar[inv[: len(i)]], gbar[inv[len(i):]]
+        lr = regularisation_loss(emb[i], emb[j], gi, gj)
+        loss = loss + lr
+        terms["reg"] = float(lr.detach())
+    return loss, terms
+
+
+def pair_accuracy(f: np.ndarray, psi: np.ndarray, i: np.ndarray, j: np.ndarray) -> float:
+    """Fraction of pairs whose order by f agrees with their order by psi (ties in psi skipped)."""
+    keep = psi[i] != psi[j]
+    if not keep.any():
+        return float("nan")
+    return float(np.mean(np.sign(f[i] - f[j])[keep] == np.sign(psi[i] - psi[j])[keep]))
+
+
+def fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentDataset, s: FitSettings,
+        rng: np.random.Generator) -> dict[str, Any]:
+    """Train on D's training split with early stopping on the validation loss; keep the best weights."""
+    assert data.states is not None and data.embeddings is not None
+    train_idx, val_idx = data.split(s.val_fraction, rng)
+    seg_all = torch.from_numpy(data.states)
+    emb_all = torch.from_numpy(data.embeddings)
+    psi_all = torch.from_numpy(data.scores)
+
+    def subset(idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        t = torch.from_numpy(idx)
+        seg = seg_all[t]
+        if s.states_per_segment and s.states_per_segment < seg.shape[1]:
+            cols = torch.from_numpy(np.sort(rng.choice(seg.shape[1], s.states_per_segment, replace=False)))
+            seg = seg[:, cols]
+        return seg, emb_all[t], psi_all[t]
+
+    seg_tr, emb_tr, psi_tr = subset(train_idx)
+    val = subset(val_idx) if len(val_idx) >= 2 else None
+    val_pairs = sample_pairs(len(val_idx), min(4096, len(val_idx) * (len(val_idx) - 1)), rng) if val else None
+    best = (float("inf"), copy.deepcopy(model.state_dict()), 0)
+    history: list[float] = []
+    bad = 0
+    epoch = 0
+    last_terms: dict[str, float] = {}
+    for epoch in range(1, s.max_epochs + 1):
+        model.train()
+        n_batches = max(1, s.pairs_per_epoch // s.batch_pairs)
+        for _ in range(n_batches):
+            i, j = sample_pairs(len(train_idx), s.batch_pairs, rng)
+            loss, last_terms = _batch_loss(model, seg_tr, emb_tr, psi_tr, i, j, s)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+        if val is None:
+            continue
+        model.eval()
+        with torch.no_grad():
+            vloss, _ = _batch_loss(model, *val, *val_pairs, s)  # type: ignore[misc]
+        history.append(float(vloss))
+        if float(vloss) < best[0] - 1e-6:
+            best, bad = (float(vloss), copy.deepcopy(model.state_dict()), epoch), 0
+        else:
+            bad += 1
+            if bad >= s.patience:
+                break
+    if val is not None:
+        model.load_state_dict(best[1])
+    model.eval()
+    out: dict[str, Any] = {"epochs": epoch, "train_segments": len(train_idx), "val_segments": len(val_idx),
+                           **{f"train_{k}": v for k, v in last_terms.items()}}
+    if val is not None:
+        with torch.no_grad():
+            f_val, _ = model.segment_summary(val[0])
+        out["val_loss"] = best[0]
+        out["best_epoch"] = best[2]
+        out["val_pair_accuracy"] = pair_accuracy(f_val.numpy(), val[2].numpy(), *val_pairs)  # type: ignore[misc]
+    return out

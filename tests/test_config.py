@@ -1,0 +1,107 @@
+"""Config defaults are the paper's; overrides parse by type; bad keys and values fail with clear messages."""
+
+import json
+
+import pytest
+
+from harness.config import (
+    SMOKE_PRESET,
+    ConfigError,
+    RunConfig,
+    apply_overrides,
+    field_docs,
+    from_dict,
+    iter_keys,
+    parse_set_args,
+    resolve_config,
+    to_dict,
+)
+
+
+def test_defaults_equal_the_papers_hyperparameter_table():
+    a = RunConfig().agent
+    assert a.name == "tqc" and a.backend == "sbx"
+    assert (a.learning_rate_start, a.learning_rate_end) == (6e-4, 5e-5)
+    assert a.batch_size == 256
+    assert a.buffer_size == 1_000_000
+    assert (a.train_every, a.gradient_steps) == (16, 16)
+    assert a.tau == 0.01 and a.gamma == 0.99
+    assert a.use_sde and a.sde_sample_freq == 4
+    assert a.n_quantiles == 50 and a.top_quantiles_to_drop_per_net == 5
+    assert a.net_arch == (256, 256, 256)
+    assert a.learning_starts == 10_000
+    cfg = RunConfig()
+    assert cfg.env.n_envs == 8
+    assert (cfg.eval.every, cfg.eval.episodes) == (100_000, 10)
+    assert (cfg.render.width, cfg.render.height) == (224, 224)
+    assert cfg.vlm.batch_size == 32
+
+
+def test_paper_budget_fills_steps_and_explicit_steps_mean_custom():
+    assert resolve_config({}, paper_budget=1_000_000).steps == 1_000_000
+    cfg = resolve_config({"steps": 5000}, paper_budget=1_000_000)
+    assert cfg.steps == 5000 and cfg.budget == "custom"
+    smoke = resolve_config({"budget": "smoke"}, paper_budget=10_000_000)
+    assert smoke.steps == SMOKE_PRESET["steps"] and smoke.agent.learning_starts == 1000
+
+
+def test_every_field_has_a_docstring():
+    missing = [key for key, _, _, doc in iter_keys() if not doc]
+    assert missing == []
+    assert "Transitions per gradient step" in field_docs(type(RunConfig().agent))["batch_size"]
+
+
+def test_overrides_parse_to_the_field_types():
+    cfg = apply_overrides(RunConfig(), {"agent.batch_size": "128", "agent.tau": "0.005", "agent.use_sde": "false",
+                                        "agent.net_arch": "64,64", "eval.every": "1e4", "variant": "none"})
+    assert cfg.agent.batch_size == 128 and cfg.agent.tau == 0.005 and cfg.agent.use_sde is False
+    assert cfg.agent.net_arch == (64, 64) and cfg.eval.every == 10_000 and cfg.variant is None
+
+
+@pytest.mark.parametrize(
+    "overrides, fragment",
+    [
+        ({"agent.batchsize": "3"}, "unknown config key 'agent.batchsize'. Did you mean: agent.batch_size"),
+        ({"agent.batch_size": "abc"}, "agent.batch_size='abc' is not valid; expected an integer"),
+        ({"agent.batch_size": "1.5"}, "expected an integer"),
+        ({"agent.name": "ppo"}, "agent.name='ppo' is not valid; choose one of: tqc, sac"),
+        ({"agent.tau": "2"}, "agent.tau must be in (0.0, 1.0], got 2.0"),
+        ({"agent.batch_size": "0"}, "agent.batch_size must be a positive integer, got 0"),
+        ({"steps": "-5"}, "steps must be a positive number of environment steps, got -5"),
+        ({"agent.train_every": "12"}, "agent.train_every (12) must be a multiple of env.n_envs (8)"),
+        ({"vlm.device": "tpu"}, "vlm.device must be auto, cpu, cuda or cuda:N; got 'tpu'"),
+        ({"budget": "huge"}, "budget='huge' is not valid; choose one of: paper, smoke, custom"),
+        ({"agent.top_quantiles_to_drop_per_net": "50"}, "must be in [0, agent.n_quantiles=50)"),
+    ],
+)
+def test_bad_values_name_the_key_and_the_valid_range(overrides, fragment):
+    with pytest.raises(ConfigError) as err:
+        resolve_config(overrides, paper_budget=1000)
+    assert fragment in str(err.value)
+
+
+def test_set_args_need_key_value():
+    assert parse_set_args(["a.b=1", "c= x "]) == {"a.b": "1", "c": "x"}
+    with pytest.raises(ConfigError, match="--set expects key=value"):
+        parse_set_args(["agent.batch_size"])
+
+
+def test_config_file_toml_and_json(tmp_path):
+    toml = tmp_path / "c.toml"
+    toml.write_text('seed = 3\n[agent]\nbatch_size = 64\n[eval]\nepisodes = 2\n')
+    cfg = resolve_config({"agent.batch_size": "32"}, toml, paper_budget=1000)
+    assert (cfg.seed, cfg.agent.batch_size, cfg.eval.episodes) == (3, 32, 2)  # --set wins over the file
+    js = tmp_path / "c.json"
+    js.write_text(json.dumps({"agent.gamma": 0.9}))
+    assert resolve_config({}, js).agent.gamma == 0.9
+    with pytest.raises(ConfigError, match="does not exist"):
+        resolve_config({}, tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("seed = = 1")
+    with pytest.raises(ConfigError, match="is not valid TOML"):
+        resolve_config({}, bad)
+
+
+def test_to_dict_round_trips():
+    cfg = resolve_config({"agent.net_arch": "8,8", "variant": "sparse", "steps": "100"})
+    assert from_dict(to_dict(cfg)) == cfg
