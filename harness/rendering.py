@@ -10,10 +10,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
+import mujoco  # harness/__init__ has chosen MUJOCO_GL before this first import
 import numpy as np
-
-import harness  # noqa: F401  (selects the GL backend before mujoco loads)
-import mujoco
 
 # Everything mj_setState needs to reproduce a frame: positions, velocities, actuator and mocap state.
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -161,4 +159,22 @@ class SceneRenderer:
         return np.stack(frames) if frames else np.zeros((0, self._renderer.height, self._renderer.width, 3), np.uint8)
 
     def close(self) -> None:
-        self._renderer.close()
+        """Free GL resources without corrupting other live renderers of this process.
+
+        ``mujoco.Renderer.close`` destroys its GL context first and then frees the MjrContext's GL objects
+        on whichever context is current (another renderer's: garbage frames afterwards, seen with OSMesa);
+        so free the MjrContext with its own context current first.
+        """
+        inner = self._renderer
+        gl_context, mjr_context = getattr(inner, "_gl_context", None), getattr(inner, "_mjr_context", None)
+        if gl_context is not None and mjr_context is not None:
+            gl_context.make_current()
+            mjr_context.free()
+            inner._mjr_context = None
+        inner.close()
+
+    def __enter__(self) -> SceneRenderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

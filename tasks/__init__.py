@@ -30,5 +30,5 @@ def get_task(suite: str, task: str) -> TaskSpec:
     return TASKS.get(key)
 
 
-from tasks import metaworld as _metaworld  # noqa: E402,F401  (registers cw10)
 from tasks import humanoid as _humanoid  # noqa: E402,F401  (registers humanoid)
+from tasks import metaworld as _metaworld  # noqa: E402,F401  (registers cw10)

@@ -31,7 +31,9 @@ PAPER_BUDGET = 1_000_000
 # MetaWorld's named cameras (corner cameras are mounted upside down), and the gripper camera.
 CW10_RIG = CameraRig(
     views=azimuth_views((0, 90, 180, 270), distance=2.0, elevation=-20.0, lookat=(0.0, 0.5, 0.0))
-    + tuple(CameraSpec(name=c, kind="fixed", camera=c, rotate_180=True) for c in ("corner", "corner2", "corner3", "corner4"))
+    + tuple(
+        CameraSpec(name=c, kind="fixed", camera=c, rotate_180=True) for c in ("corner", "corner2", "corner3", "corner4")
+    )
     + (
         CameraSpec(name="topview", kind="fixed", camera="topview"),
         CameraSpec(name="behindGripper", kind="fixed", camera="behindGripper"),

@@ -1,0 +1,51 @@
+"""The humanoid suite's task table: names in the paper's order, prompts, success bars, observation sizes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from harness.registry import UnknownNameError
+
+
+@dataclass(frozen=True)
+class HumanoidTask:
+    """Facts about one task that need no MuJoCo model."""
+
+    name: str
+    prompt: str
+    success_bar: float
+    obs_dim: int
+    description: str
+
+
+TASK_TABLE: tuple[HumanoidTask, ...] = (
+    HumanoidTask("stand", "a humanoid robot standing", 800.0, 51, "H1 stands still, head high, torso upright"),
+    HumanoidTask("walk", "a humanoid robot walking", 700.0, 51, "H1 walks forward (+x) at 1 m/s or more"),
+    HumanoidTask("run", "a humanoid robot running", 700.0, 51, "H1 runs forward (+x) at 5 m/s or more"),
+    HumanoidTask("stair", "a humanoid robot walking", 700.0, 51, "H1 walks up and down 0.18 m stairs at 1 m/s"),
+    HumanoidTask("slide", "a humanoid robot walking", 700.0, 51, "H1 walks over 19.3° slopes at 1 m/s"),
+    HumanoidTask("sit_simple", "a humanoid robot sitting on a chair", 750.0, 51,
+                 "H1 sits down on a fixed chair behind it"),
+    HumanoidTask("sit_hard", "a humanoid robot sitting on a chair", 750.0, 64,
+                 "H1 sits down on a free chair from a random position and heading"),
+    HumanoidTask("balance_simple", "a humanoid robot balancing on the board", 800.0, 64,
+                 "H1 balances on a board resting on a fixed sphere"),
+    HumanoidTask("balance_hard", "a humanoid robot balancing on the board", 800.0, 77,
+                 "H1 balances on a board resting on a rolling sphere"),
+)
+TASK_NAMES: tuple[str, ...] = tuple(t.name for t in TASK_TABLE)
+_BY_NAME = {t.name: t for t in TASK_TABLE}
+
+EPISODE_STEPS = 1000  # 20 s at 50 Hz
+FRAME_SKIP = 10  # 10 x 2 ms physics steps per control step
+ACTION_DIM = 19
+MAX_RETURN = 1000.0  # per-step reward lies in [0, 1]
+PAPER_BUDGET = 10_000_000
+
+
+def check_task(task: str) -> HumanoidTask:
+    """The task's facts; an unknown name raises an error that lists the valid ones."""
+    try:
+        return _BY_NAME[task]
+    except (KeyError, TypeError):
+        raise UnknownNameError("humanoid task", str(task), list(TASK_NAMES)) from None
