@@ -18,6 +18,9 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q "$(TORCH_SPEC)"
 	$(PY) -m pip install -q -e ".[dev]" "$(TORCH_SPEC)"
+	@# open_clip's code and BPE vocabulary without its torchvision dependency (a CUDA torch on CPU machines);
+	@# the harness's own preprocessing never needs torchvision. GPU users: pip install -e ".[clip]".
+	$(PY) -m pip install -q --no-deps "open-clip-torch>=2.24,<5"
 	@bash scripts/install-gl.sh
 	@touch $(STAMP)
 

@@ -124,7 +124,12 @@ class HarnessCallback(BaseCallback):
         for rank, info in enumerate(infos):
             record = info.get("episode_record")
             if record is not None:
-                s.finish_episode(rank, record)
+                bonus = s.finish_episode(rank, record)
+                if bonus:  # an end-of-episode reward (RoboCLIP) on the final transition, kept through relabels
+                    rewards = self.locals["rewards"]
+                    info.setdefault("r_task", float(rewards[rank]))
+                    info["r_bonus"] = bonus
+                    rewards[rank] += bonus
         s.progress_tick()
         return True
 
@@ -150,10 +155,16 @@ class TrainingSession:
         self.scorer: VideoScorer | None = None
         if self.method.backbone is not None:  # built now, so missing weights fail before training starts
             model, _ = task.handles(self.env.envs[0])
-            self.scorer = VideoScorer(cfg, task, self.method.backbone, model, length=cfg.mvr.segment_length,
-                                      stride=cfg.mvr.segment_stride, run_dir=run.path, record=cfg.render.record)
-        self.agent = agent_lib.build_agent(cfg.agent, self.env, cfg.seed, cfg.steps or 0, cfg.env.n_envs)
-        self.buffer: agent_lib.ShapedReplayBuffer = self.agent.replay_buffer
+            m = self.method
+            length = cfg.mvr.segment_length if m.segment_length is None else m.segment_length
+            stride = cfg.mvr.segment_stride if m.segment_stride is None else m.segment_stride
+            self.scorer = VideoScorer(cfg, task, m.backbone, model, length=length, stride=stride, run_dir=run.path,
+                                      record=cfg.render.record, options=m.backbone_options)
+        ppo = agent_lib.ppo_settings(cfg) if agent_lib.agent_kind(cfg) == "ppo" else None
+        self.agent = agent_lib.build_agent(cfg.agent, self.env, cfg.seed, cfg.steps or 0, cfg.env.n_envs, ppo=ppo)
+        # on-policy agents (PPO) keep no replay buffer: nothing to relabel or checkpoint between rollouts
+        self.buffer: agent_lib.ShapedReplayBuffer | None = getattr(self.agent, "replay_buffer", None)
+        self.method.setup(self.agent, self.scorer)
         self.policy_keys: dict[str, np.ndarray] | None = agent_lib.policy_key_snapshot(self.agent)
         self.episodes_seen = 0
         self.last_eval_step = 0
@@ -176,13 +187,15 @@ class TrainingSession:
         return int(self.agent.num_timesteps)
 
     # --- the loop's hooks ---
-    def finish_episode(self, rank: int, record: dict[str, Any]) -> None:
+    def finish_episode(self, rank: int, record: dict[str, Any]) -> float:
+        """Hand a finished episode to the method (and its scored segments); return its end-of-episode bonus."""
         ep = Episode(index=self.episodes_seen, env_rank=rank, end_step=self.steps, **record)
         self.episodes_seen += 1
         self.method.on_episode(ep)
         views = self.method.wants_render(ep)
         if views and self.scorer is not None:
             self.method.on_segments(self.scorer.score_episode(ep, views))
+        return float(self.method.episode_bonus(ep))
 
     def at_rollout_boundary(self) -> None:
         step = self.steps
@@ -190,7 +203,7 @@ class TrainingSession:
             return  # the boundary a resume starts from was handled before the checkpoint
         report = self.method.update(step)
         if report is not None:
-            if report.reward_changed:
+            if report.reward_changed and self.buffer is not None:
                 t0 = time.perf_counter()
                 n = self.buffer.relabel(self.method.reward, self.method.weight, self.method.task_reward_scale)
                 report.metrics["relabeled"] = float(n)
@@ -247,7 +260,7 @@ class TrainingSession:
         writer = CheckpointWriter(self.run)
         try:
             agent_lib.save_agent_state(self.agent, writer.file("agent.bin"), self.policy_keys)
-            if self.cfg.checkpoint.save_buffer:
+            if self.cfg.checkpoint.save_buffer and self.buffer is not None:
                 np.savez(writer.file("buffer.npz"), **self.buffer.state_arrays())
             snaps = [e.snapshot() for e in self.env.envs]
             np.savez(writer.file("envs.npz"), **{f"actions_{i}": s["actions"] for i, s in enumerate(snaps)})
@@ -261,14 +274,14 @@ class TrainingSession:
                 "episodes_seen": self.episodes_seen,
                 "last_eval_step": self.last_eval_step,
                 "wall_s": self.wall_elapsed(),
-                "buffer_rng": self.buffer.rng.bit_generator.state,
+                "buffer_rng": self.buffer.rng.bit_generator.state if self.buffer is not None else None,
                 "action_space_rng": agent.action_space.np_random.bit_generator.state,
                 "global_rng": _global_rng_state(),
                 "last_episode_starts": np.asarray(agent._last_episode_starts).tolist(),
                 "ep_info_buffer": list(agent.ep_info_buffer or []),
                 "ep_success_buffer": [float(x) for x in (agent.ep_success_buffer or [])],
                 "envs": [{"rng": s["rng"], "seed": s["seed"]} for s in snaps],
-                "buffer_saved": self.cfg.checkpoint.save_buffer,
+                "buffer_saved": self.cfg.checkpoint.save_buffer and self.buffer is not None,
             }
             writer.commit(json.loads(json.dumps(state, default=_json_num)))
         except BaseException:
@@ -285,10 +298,11 @@ class TrainingSession:
                     f"checkpoint {ckpt} has version {state.get('version')}, expected {CHECKPOINT_VERSION}"
                 )
             agent_lib.load_agent_state(self.agent, ckpt / "agent.bin")
-            if state["buffer_saved"]:
-                with np.load(ckpt / "buffer.npz") as z:
-                    self.buffer.load_state_arrays(dict(z))
-            self.buffer.rng.bit_generator.state = state["buffer_rng"]
+            if self.buffer is not None:
+                if state["buffer_saved"]:
+                    with np.load(ckpt / "buffer.npz") as z:
+                        self.buffer.load_state_arrays(dict(z))
+                self.buffer.rng.bit_generator.state = state["buffer_rng"]
             with np.load(ckpt / "envs.npz") as z:
                 actions = [z[f"actions_{i}"] for i in range(len(self.env.envs))]
             self.method.load_state_dict(load_tree(ckpt / "method"))
@@ -358,6 +372,13 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
 
         cfg = replace(cfg, steps=task.paper_budget)
     check_variant(cfg.method, cfg.variant)
+    unit = agent_lib.rollout_transitions(cfg)  # the agent collects whole rollouts of this many transitions
+    if cfg.steps % unit:
+        from dataclasses import replace
+
+        rounded = -(-cfg.steps // unit) * unit
+        log(f"[note] steps={cfg.steps} rounded up to {rounded}, a multiple of the rollout size {unit}")
+        cfg = replace(cfg, steps=rounded)
     run = RunDir(run_dir(cfg))
     if force:
         run.wipe()
@@ -379,7 +400,8 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
         log(f"[resume] {run.path} from step {session.steps}")
     else:
         run.write_eval([])
-    log(f"[run] {task.key} method={cfg.method}{'/' + cfg.variant if cfg.variant else ''} agent={cfg.agent.name} "
+    variant = f"/{cfg.variant}" if cfg.variant else ""
+    log(f"[run] {task.key} method={cfg.method}{variant} agent={agent_lib.agent_kind(cfg)} "
         f"seed={cfg.seed} steps={cfg.steps} -> {run.path}")
     session.learn()
     summary = read_json(run.summary_path)

@@ -35,11 +35,13 @@ class VideoScorer:
     """Renders episodes from recorded physics states and scores their segments with a backbone."""
 
     def __init__(self, cfg: RunConfig, task: TaskSpec, backbone: str, model: Any, *, length: int = 64,
-                 stride: int = 64, run_dir: Path | None = None, record: bool = False) -> None:
+                 stride: int = 64, run_dir: Path | None = None, record: bool = False,
+                 options: dict[str, Any] | None = None) -> None:
+        """``length`` 0: one clip spanning each whole episode; ``stride`` 0: the clip length."""
         self.cfg, self.task, self.model = cfg, task, model
         self.length, self.stride = length, stride
-        options: dict[str, Any] = {}
-        if backbone == "synthetic":
+        options = dict(options or {})
+        if backbone == "synthetic":  # the synthetic instrument takes only its own options
             options = {"view_bias": parse_view_bias(cfg.vlm.synthetic_bias), "noise": cfg.vlm.synthetic_noise,
                        "seed": cfg.seed}
         self.backbone = make_backbone(backbone, device=cfg.vlm.device, batch_size=cfg.vlm.batch_size,
@@ -59,8 +61,12 @@ class VideoScorer:
 
     def score_episode(self, ep: Episode, views: list[str]) -> list[Segment]:
         """Segments of ``ep`` from each of ``views`` (several views: the all-view ablation, cost x views)."""
-        states = segment_states(ep.observations, self.length, self.stride)
-        starts = segment_starts(len(ep.observations), self.length, self.stride)
+        length = self.length or len(ep.observations)
+        stride = self.stride or length
+        if length < 1 or (not self.backbone.is_synthetic and length < self.backbone.frames_per_clip):
+            return []  # too short for one clip of the backbone's frames
+        states = segment_states(ep.observations, length, stride)
+        starts = segment_starts(len(ep.observations), length, stride)
         if not starts:
             return []
         out: list[Segment] = []
@@ -71,7 +77,7 @@ class VideoScorer:
             if ep.physics is None:
                 raise RuntimeError("this episode carries no physics states: the method must set needs_physics")
             n_frames = max(1, int(self.backbone.frames_per_clip))
-            frames = render_segments(self.renderer, ep.physics, views, length=self.length, stride=self.stride,
+            frames = render_segments(self.renderer, ep.physics, views, length=length, stride=stride,
                                      n_frames=n_frames)
             scored = {}
             for v in views:
@@ -85,16 +91,17 @@ class VideoScorer:
                 out.append(Segment(states=states[k], view=v, embedding=np.asarray(emb[k], np.float32),
                                    score=float(score[k]), episode_index=ep.index, start=int(start)))
         if self.record and self.run_dir is not None and frames is not None:
-            self._record(ep, frames, out)
+            self._record(ep, frames, out, length)
         return out
 
-    def _record(self, ep: Episode, frames: dict[str, Any], segments: list[Segment]) -> None:
+    def _record(self, ep: Episode, frames: dict[str, Any], segments: list[Segment], length: int) -> None:
         from harness.recording import SegmentScore, record_episode, recording_path
 
-        scores = [SegmentScore(s.start, self.length, s.view, s.score, self.backbone.name) for s in segments]
+        name = self.backbone.display_name
+        scores = [SegmentScore(s.start, length, s.view, s.score, name) for s in segments]
         record_episode(recording_path(self.run_dir, ep.index), frames=frames, obs=ep.observations,
                        task_rewards=ep.task_rewards, physics_states=ep.physics, segment_scores=scores,
-                       metadata={"task": self.task.key, "prompt": self.task.prompt, "backbone": self.backbone.name,
+                       metadata={"task": self.task.key, "prompt": self.task.prompt, "backbone": name,
                                  "end_step": str(ep.end_step)})
 
     def close(self) -> None:

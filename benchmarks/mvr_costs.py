@@ -1,0 +1,97 @@
+"""MVR's costs on this machine: per-step reward, relabeling 10^6 transitions, and a whole run vs task-only.
+
+    python benchmarks/mvr_costs.py micro                       # reward per step, relabel 1e6 (seconds)
+    python benchmarks/mvr_costs.py run --steps 30000 --task window-close   # MVR (synthetic) vs task-only
+
+The synthetic backbone scores segments from states, so the run comparison excludes the VLM's own cost
+(rendering + ViCLIP encoding; see the backbone benchmark for clips/s), as the issue asks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
+
+
+def micro(obs_dim: int) -> None:
+    import torch
+    from gymnasium import spaces
+
+    from harness.agents import ShapedReplayBuffer
+    from methods.mvr.relevance import NumpyRelevance, RelevanceModel
+    from methods.mvr.reward import TabulatedReward
+
+    torch.manual_seed(0)
+    f = NumpyRelevance(RelevanceModel(obs_dim))
+    rng = np.random.default_rng(0)
+    ref = f(rng.normal(size=(640, obs_dim)).astype(np.float32))
+    t = time.perf_counter()
+    table = TabulatedReward(ref)
+    t_table = time.perf_counter() - t
+
+    def reward(x: np.ndarray) -> np.ndarray:
+        return table(f(x))
+
+    batch = rng.normal(size=(8, obs_dim)).astype(np.float32)
+    for _ in range(50):
+        reward(batch)
+    n = 5000
+    t = time.perf_counter()
+    for _ in range(n):
+        reward(batch)
+    per_call = (time.perf_counter() - t) / n
+    buf = ShapedReplayBuffer(1_000_000, spaces.Box(-np.inf, np.inf, (obs_dim,)), spaces.Box(-1, 1, (4,)), n_envs=8)
+    buf.observations[:] = rng.normal(size=buf.observations.shape).astype(np.float32)
+    buf.task_rewards[:] = rng.normal(size=buf.task_rewards.shape).astype(np.float32)
+    buf.full = True
+    t = time.perf_counter()
+    count = buf.relabel(reward, 0.1)
+    t_relabel = time.perf_counter() - t
+    print(f"obs_dim {obs_dim}: table build {1e3 * t_table:.1f} ms (4097 points x {len(ref)} reference states); "
+          f"reward for 8 states {1e6 * per_call:.0f} us per env step; relabel {count:,} transitions {t_relabel:.2f} s")
+
+
+def run(task: str, steps: int, update_every: int) -> None:
+    from harness.config import resolve_config
+    from harness.training import train
+
+    common = {"task": task, "steps": steps, "log.progress": False, "log.tensorboard": False,
+              "eval.every": 10 * steps, "checkpoint.every": 10 * steps}
+    walls = {}
+    for method, extra in (("task-only", {}), ("mvr", {"vlm.backbone": "synthetic", "mvr.update_every": update_every})):
+        out = tempfile.mkdtemp(prefix=f"bench-{method}-")
+        cfg = resolve_config({**common, **extra, "method": method, "out": out})
+        t = time.perf_counter()
+        train(cfg, log=lambda *_: None)
+        walls[method] = time.perf_counter() - t
+        print(f"{method}: {walls[method]:.1f} s for {steps} steps ({steps / walls[method]:.1f} steps/s)", flush=True)
+    print(f"MVR overhead over task-only (VLM excluded): {100 * (walls['mvr'] / walls['task-only'] - 1):+.1f}%")
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="what", required=True)
+    m = sub.add_parser("micro")
+    m.add_argument("--obs-dims", type=int, nargs="+", default=[39, 77])
+    r = sub.add_parser("run")
+    r.add_argument("--task", default="window-close")
+    r.add_argument("--steps", type=int, default=30_000)
+    r.add_argument("--update-every", type=int, default=10_000)
+    a = p.parse_args()
+    if a.what == "micro":
+        for d in a.obs_dims:
+            micro(d)
+    else:
+        run(a.task, a.steps, a.update_every)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,138 @@
+"""CLIP through open_clip: a tiny model's checkpoint round trip, OpenAI preprocessing, mean pooling, tokenizer parity.
+
+``import open_clip`` imports torchvision, which this project does not need (our preprocessing is plain
+torch). Where torchvision is not installed, these tests put a minimal stand-in into ``sys.modules`` for
+the duration of this module (test-only): a few names open_clip imports at module level, none of which
+``create_model`` calls for a plain ViT CLIP. Where open_clip itself is missing, the tests skip.
+"""
+
+from __future__ import annotations
+
+import enum
+import importlib.util
+import json
+import sys
+import types
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+
+from harness.backbones import make_backbone
+from harness.backbones.checkpoint import StateDictMismatchError
+from harness.backbones.preprocessing import OPENAI_CLIP_MEAN, OPENAI_CLIP_STD, clip_preprocess
+
+TINY_NAME = "Tiny-ViT-Test"
+TINY_CFG = {"embed_dim": 16, "vision_cfg": {"image_size": 32, "layers": 2, "width": 32, "patch_size": 8,
+                                            "head_width": 16},
+            "text_cfg": {"context_length": 77, "vocab_size": 49408, "width": 32, "heads": 2, "layers": 2}}
+
+
+def _fake_torchvision() -> dict[str, types.ModuleType]:
+    """Just the names open_clip imports from torchvision at import time (classes that refuse to be used)."""
+
+    class _Unavailable:
+        def __init__(self, *args: object, **kwargs: object) -> None:
+            raise RuntimeError("torchvision stand-in (tests only): not implemented")
+
+    class InterpolationMode(enum.Enum):
+        NEAREST = "nearest"
+        BILINEAR = "bilinear"
+        BICUBIC = "bicubic"
+
+    tv, ops, misc = (types.ModuleType(n) for n in ("torchvision", "torchvision.ops", "torchvision.ops.misc"))
+    tr, fn = types.ModuleType("torchvision.transforms"), types.ModuleType("torchvision.transforms.functional")
+    tv.__version__ = "0.0-test-stand-in"
+    misc.FrozenBatchNorm2d = type("FrozenBatchNorm2d", (torch.nn.Module,), {})
+    for name in ("Normalize", "Compose", "RandomResizedCrop", "ToTensor", "Resize", "CenterCrop", "ColorJitter",
+                 "Grayscale"):
+        setattr(tr, name, type(name, (_Unavailable,), {}))
+    tr.InterpolationMode, tr.functional, tv.transforms, tv.ops, ops.misc = InterpolationMode, fn, tr, ops, misc
+    return {m.__name__: m for m in (tv, ops, misc, tr, fn)}
+
+
+@pytest.fixture(scope="module")
+def open_clip(tmp_path_factory: pytest.TempPathFactory) -> Iterator[types.ModuleType]:
+    if importlib.util.find_spec("open_clip") is None:
+        pytest.skip("open_clip is not installed")
+    injected: list[str] = []
+    if importlib.util.find_spec("torchvision") is None:
+        for name, mod in _fake_torchvision().items():
+            sys.modules[name] = mod
+            injected.append(name)
+    try:
+        import open_clip as oc
+    except ImportError as e:  # e.g. a torchvision build that does not match torch
+        pytest.skip(f"open_clip does not import here: {e}")
+    cfg_file = tmp_path_factory.mktemp("open_clip_cfg") / f"{TINY_NAME}.json"
+    cfg_file.write_text(json.dumps(TINY_CFG))
+    oc.add_model_config(cfg_file)
+    yield oc
+    for name in injected:
+        sys.modules.pop(name, None)
+
+
+def test_preprocessing_is_bicubic_shorter_side_centre_crop_with_openai_statistics() -> None:
+    assert OPENAI_CLIP_MEAN == (0.48145466, 0.4578275, 0.40821073)
+    assert OPENAI_CLIP_STD == (0.26862954, 0.26130258, 0.27577711)
+    rng = np.random.default_rng(0)
+    img = torch.from_numpy(rng.integers(0, 256, (1, 40, 64, 3), dtype=np.uint8))
+    got = clip_preprocess(img, 32)
+    x = img.permute(0, 3, 1, 2).float() / 255
+    x = F.interpolate(x, size=(32, 51), mode="bicubic", align_corners=False, antialias=True).clamp(0, 1)
+    x = x[..., :, 10:42]  # centre 32 of 51 columns: round((51 - 32) / 2) = 10
+    want = (x - torch.tensor(OPENAI_CLIP_MEAN).view(1, 3, 1, 1)) / torch.tensor(OPENAI_CLIP_STD).view(1, 3, 1, 1)
+    assert got.shape == (1, 3, 32, 32)
+    torch.testing.assert_close(got, want)
+    same = torch.full((1, 32, 32, 3), 255, dtype=torch.uint8)  # already the model size: only normalised
+    torch.testing.assert_close(clip_preprocess(same, 32)[0, :, 0, 0],
+                               (1 - torch.tensor(OPENAI_CLIP_MEAN)) / torch.tensor(OPENAI_CLIP_STD))
+
+
+def _tiny(weights: str | None = None, **kw: object):  # noqa: ANN202
+    return make_backbone(f"clip:{TINY_NAME}/test", weights=weights, random_weights=weights is None, batch_size=2, **kw)
+
+
+def test_checkpoint_round_trip_and_mean_pooling(open_clip: types.ModuleType, tmp_path) -> None:
+    from safetensors.torch import save_file
+
+    torch.manual_seed(0)
+    src = _tiny()
+    assert (src.frames_per_clip, src.pooling, src.image_size, src.embed_dim) == (1, "mean", 32, 16)
+    path = tmp_path / "open_clip_model.safetensors"
+    save_file({k: v.contiguous() for k, v in src.model.state_dict().items()}, str(path))
+    torch.manual_seed(5)
+    bb = _tiny(str(path))
+    clips = np.random.default_rng(0).integers(0, 256, (3, 4, 32, 32, 3), dtype=np.uint8)
+    emb = bb.encode_video(clips)
+    np.testing.assert_allclose(emb, src.encode_video(clips), atol=1e-5)
+    # explicit pooling: normalised mean of the normalised per-frame image embeddings
+    with torch.inference_mode():
+        x = clip_preprocess(torch.from_numpy(clips.reshape(12, 32, 32, 3)), 32)
+        per_frame = F.normalize(src.model.encode_image(x), dim=-1).view(3, 4, -1).mean(1)
+    np.testing.assert_allclose(emb, F.normalize(per_frame, dim=-1).numpy(), atol=1e-5)
+    texts = ["a humanoid robot", "a robot arm closing a window"]
+    with torch.inference_mode():
+        ref_t = F.normalize(src.model.encode_text(open_clip.get_tokenizer(TINY_NAME)(texts)), dim=-1).numpy()
+    np.testing.assert_allclose(bb.encode_text(texts), ref_t, atol=1e-5)
+    assert bb.similarity(emb, ref_t[0]).shape == (3,)
+
+
+def test_clip_checkpoint_with_wrong_keys_is_rejected_by_name(open_clip: types.ModuleType, tmp_path) -> None:
+    sd = dict(_tiny().model.state_dict())
+    sd.pop("logit_scale")
+    torch.save(sd, tmp_path / "ck.bin")
+    with pytest.raises(StateDictMismatchError, match="logit_scale"):
+        _tiny(str(tmp_path / "ck.bin"))
+
+
+def test_our_bpe_tokenizer_matches_open_clip(open_clip: types.ModuleType) -> None:
+    from harness.backbones.tokenizer import ClipBPETokenizer
+
+    ours, ref = ClipBPETokenizer(context_length=32), open_clip.tokenizer.SimpleTokenizer(context_length=32)
+    texts = ["a robot arm closing a window", "The robot's gripper pushes the puck!!", "humanoid running 123 km/h",
+             "café — naïve &amp; ÜBER_test", "pick-place it'll we've", "word " * 40, ""]
+    np.testing.assert_array_equal(ours(texts), ref(texts).numpy())
+    np.testing.assert_array_equal(ours(texts, context_length=77), open_clip.tokenize(texts).numpy())

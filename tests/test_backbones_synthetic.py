@@ -1,0 +1,89 @@
+"""The synthetic instrument (bias and noise exactly as configured, labelled everywhere) and the backbone registry."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from harness.backbones import BACKBONES, DEFAULT_CLIP, backbone_factory, make_backbone
+from harness.backbones.synthetic import LABEL
+from harness.registry import UnknownNameError
+
+
+def progress(states: np.ndarray) -> np.ndarray:
+    """Ground-truth progress of the test task: the first observation coordinate."""
+    return states[..., 0]
+
+
+class FakeTask:
+    progress = staticmethod(progress)
+
+
+def segments(b: int = 4, t: int = 64, dim: int = 3, seed: int = 0) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(0, 1, (b, t, dim))
+
+
+def test_score_is_mean_progress_plus_view_bias_when_noise_is_zero() -> None:
+    bb = make_backbone("synthetic", task=FakeTask(), view_bias={"az000": 0.2, "az180": -0.1}, default_bias=0.05)
+    s = segments()
+    emb, score = bb.encode_states(s, ["az000", "az180", "az090", "az000"])
+    want = s[..., 0].mean(axis=1) + np.array([0.2, -0.1, 0.05, 0.2])
+    np.testing.assert_allclose(score, want, rtol=1e-6)
+    assert emb.shape == (4, 2) and score.dtype == np.float32
+    # embeddings: unit vectors whose cosine with the prompt is the (clipped) score
+    np.testing.assert_allclose(np.linalg.norm(emb, axis=1), 1.0, atol=1e-6)
+    np.testing.assert_allclose(bb.similarity(emb, bb.prompt_embedding("close the window")), np.clip(want, -1, 1),
+                               atol=1e-6)
+    _, one_view = bb.encode_states(s, "az180")
+    np.testing.assert_allclose(one_view, s[..., 0].mean(axis=1) - 0.1, rtol=1e-6)
+
+
+def test_noise_has_the_configured_scale_and_is_seeded() -> None:
+    s = np.repeat(segments(1), 20000, axis=0)
+    clean = s[0, :, 0].mean() + 0.3
+    a = make_backbone("synthetic", task=FakeTask(), view_bias={"v": 0.3}, noise=0.05, seed=7)
+    _, score_a = a.encode_states(s, "v")
+    resid = score_a - clean
+    assert abs(resid.mean()) < 3 * 0.05 / np.sqrt(len(resid))
+    assert resid.std() == pytest.approx(0.05, rel=0.03)
+    def scores(seed: int) -> np.ndarray:
+        bb = make_backbone("synthetic", task=FakeTask(), view_bias={"v": 0.3}, noise=0.05, seed=seed)
+        return bb.encode_states(s, "v")[1]
+
+    score_b = scores(7)
+    np.testing.assert_array_equal(score_a, score_b)  # its own generator: same seed, same noise
+    assert not np.array_equal(score_a, scores(8))
+
+
+def test_scale_offset_embed_dim_and_explicit_progress() -> None:
+    bb = make_backbone("synthetic", progress=progress, scale=0.5, offset=0.1, embed_dim=8)
+    s = segments(2)
+    emb, score = bb.encode_states(s, ["a", "b"])
+    np.testing.assert_allclose(score, 0.1 + 0.5 * s[..., 0].mean(1), rtol=1e-6)
+    assert emb.shape == (2, 8) and np.all(emb[:, 2:] == 0)
+    assert bb.encode_text(["x", "y"]).tolist() == [[1.0] + [0.0] * 7] * 2
+
+
+def test_synthetic_is_labelled_as_a_test_instrument_everywhere() -> None:
+    bb = make_backbone("synthetic", task=FakeTask())
+    assert LABEL == "synthetic (test instrument, not a VLM)"
+    assert bb.is_synthetic and not bb.needs_frames and bb.frames_per_clip == 0
+    assert LABEL in bb.description and LABEL in repr(bb) and bb.display_name == LABEL and bb.info()["label"] == LABEL
+    assert LABEL in BACKBONES.entry("synthetic").description
+    with pytest.raises(TypeError, match="reads states"):
+        bb.encode_video(np.zeros((1, 8, 4, 4, 3), np.uint8))
+    with pytest.raises(ValueError, match="needs a progress function"):
+        make_backbone("synthetic")
+    with pytest.raises(ValueError, match="has no weights"):
+        make_backbone("synthetic", task=FakeTask(), weights="x.pth")
+
+
+def test_registry_lists_the_backbones_and_rejects_unknown_names() -> None:
+    assert BACKBONES.names() == ["viclip-l", "viclip-b", DEFAULT_CLIP, "s3d-howto100m", "synthetic"]
+    assert DEFAULT_CLIP == "clip:ViT-H-14/laion2b_s32b_b79k"
+    assert callable(backbone_factory("clip:ViT-B-32/openai"))  # any open_clip model/tag parses
+    with pytest.raises(UnknownNameError) as err:
+        make_backbone("viclip-xl")
+    assert "viclip-l" in str(err.value) and "clip:<model>/<tag>" in str(err.value)
+    with pytest.raises(ValueError, match="clip:<open_clip model>/<pretrained tag>"):
+        backbone_factory("clip:ViT-B-32")
