@@ -25,11 +25,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: install
-	$(VENV)/bin/harness run --method task-only --suite cw10 --task window-close --seed 0 \
-		--budget smoke --out runs/demo --force
-	@echo ""
-	@echo "Demo results: runs/demo/cw10/window-close/task-only/seed0 (eval.csv, summary.json, tb/)"
-	@echo "Inspect with: $(VENV)/bin/harness show runs/demo/cw10/window-close/task-only/seed0"
+	$(PY) scripts/demo.py
 
 test: install
 	$(VENV)/bin/ruff check .

@@ -69,9 +69,17 @@ def run(task: str, steps: int, update_every: int) -> None:
         out = tempfile.mkdtemp(prefix=f"bench-{method}-")
         cfg = resolve_config({**common, **extra, "method": method, "out": out})
         t = time.perf_counter()
-        train(cfg, log=lambda *_: None)
+        result = train(cfg, log=lambda *_: None)
         walls[method] = time.perf_counter() - t
-        print(f"{method}: {walls[method]:.1f} s for {steps} steps ({steps / walls[method]:.1f} steps/s)", flush=True)
+        rate = steps / walls[method]
+        print(f"{method}: {walls[method]:.1f} s for {steps} steps ({rate:.1f} steps/s) -> {result.path}", flush=True)
+        if method == "mvr":
+            from harness.runs import RunDir
+
+            for row in RunDir(result.path).read_updates():
+                keys = ("dataset_size", "reference_size", "relabeled", "relabel_s", "epochs", "val_pair_accuracy")
+                print(f"  update at step {row['step']:.0f}: "
+                      + ", ".join(f"{k}={row[k]:.3g}" for k in keys if k in row))
     print(f"MVR overhead over task-only (VLM excluded): {100 * (walls['mvr'] / walls['task-only'] - 1):+.1f}%")
 
 

@@ -119,7 +119,7 @@ class TorchBackbone(VideoTextBackbone):
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         self.device = select_device(device)
         self.batch_size = int(batch_size)
-        self.model = model.to(self.device).eval().requires_grad_(False)
+        self.model = model.to(self.device).train(False).requires_grad_(False)
         self.autocast = autocast and self.device.type == "cuda"
 
     def _autocast(self) -> Any:

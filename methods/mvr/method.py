@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -175,7 +176,9 @@ class MVR(RewardMethod):
         if len(self.dataset) < self.cfg.mvr.min_segments:
             metrics["skipped_too_few_segments"] = 1.0
             return UpdateReport(step, reward_changed=False, metrics=metrics)
+        t0 = time.perf_counter()
         result = fit(self.model, self.optimizer, self.dataset, self.settings, self.rng)
+        metrics["fit_s"] = time.perf_counter() - t0
         metrics.update({k: float(v) for k, v in result.items()})
         self.refresh()
         self.updates += 1

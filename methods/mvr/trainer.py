@@ -100,7 +100,7 @@ def fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentDa
             optimizer.step()
         if val is None:
             continue
-        model.eval()
+        model.train(False)
         with torch.no_grad():
             vloss, _ = _batch_loss(model, *val, *val_pairs, s)  # type: ignore[misc]
         history.append(float(vloss))
@@ -112,7 +112,7 @@ def fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentDa
                 break
     if val is not None:
         model.load_state_dict(best[1])
-    model.eval()
+    model.train(False)
     out: dict[str, Any] = {"epochs": epoch, "train_segments": len(train_idx), "val_segments": len(val_idx),
                            **{f"train_{k}": v for k, v in last_terms.items()}}
     if val is not None:
