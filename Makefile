@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	@test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q "$(TORCH_SPEC)"
-	$(PY) -m pip install -q -e ".[dev]" "$(TORCH_SPEC)"
+	$(PY) -m pip install -q -e ".[dev,ray]" "$(TORCH_SPEC)"
 	@# open_clip's code and BPE vocabulary without its torchvision dependency (a CUDA torch on CPU machines);
 	@# the harness's own preprocessing never needs torchvision. GPU users: pip install -e ".[clip]".
 	$(PY) -m pip install -q --no-deps "open-clip-torch>=2.24,<5"

@@ -16,21 +16,29 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 
-from harness.config import AgentConfig
+from harness.config import AgentConfig, RunConfig
 from harness.registry import Registry
 
 AGENTS: Registry[str] = Registry("agent")
 AGENTS.register("tqc", "tqc", "Truncated Quantile Critics (the paper's agent): SBX/JAX, or sb3-contrib")
 AGENTS.register("sac", "sac", "Soft Actor-Critic (algorithms ablation): SBX/JAX, or SB3")
+AGENTS.register("ppo", "ppo", "PPO (SB3): trained by roboclip/original only, as the RoboCLIP repository ran it")
 
 RELABEL_CHUNK = 1 << 16
+
+
+BatchReward = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+"""``(obs, next_obs, r_task, success) -> reward`` of a sampled batch (float32[B] each; FuRL's sample-time reward)."""
 
 
 class ShapedReplayBuffer(ReplayBuffer):
     """SB3 replay buffer that stores r_task (from ``info["r_task"]``) beside the shaped reward.
 
-    Observations are stored as float32 (what the networks consume anyway), halving memory;
-    sampling uses the buffer's own seeded generator so checkpoints capture it.
+    Also stored per transition: ``bonus`` (``info["r_bonus"]``, a method's end-of-episode reward such as
+    RoboCLIP's, kept through relabels) and ``successes`` (``info["success"]``). ``batch_reward``, when
+    set, replaces the stored reward of every sampled batch. Observations are stored as float32 (what the
+    networks consume anyway), halving memory; sampling uses the buffer's own seeded generator so
+    checkpoints capture it.
     """
 
     def __init__(self, buffer_size: int, observation_space: spaces.Space, action_space: spaces.Space,
@@ -43,6 +51,9 @@ class ShapedReplayBuffer(ReplayBuffer):
         if not optimize_memory_usage:
             self.next_observations = np.zeros_like(self.next_observations, dtype=np.float32)
         self.task_rewards = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
+        self.bonus = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
+        self.successes = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
+        self.batch_reward: BatchReward | None = None
         self.rng = np.random.default_rng(seed)
 
     def add(self, obs: np.ndarray, next_obs: np.ndarray, action: np.ndarray, reward: np.ndarray,
@@ -50,25 +61,52 @@ class ShapedReplayBuffer(ReplayBuffer):
         pos = self.pos
         super().add(obs, next_obs, action, reward, done, infos)
         self.task_rewards[pos] = [info.get("r_task", r) for info, r in zip(infos, np.asarray(reward), strict=True)]
+        self.bonus[pos] = [info.get("r_bonus", 0.0) for info in infos]
+        self.successes[pos] = [info.get("success", 0.0) for info in infos]
 
     def sample(self, batch_size: int, env: Any = None) -> Any:
+        return self.sample_with(self.rng, batch_size, env, self.batch_reward)
+
+    def sample_with(self, rng: np.random.Generator, batch_size: int, env: Any = None,
+                    batch_reward: BatchReward | None = None) -> Any:
+        """A batch drawn with ``rng``, its rewards from ``batch_reward`` (None: the stored rewards)."""
         if not self.optimize_memory_usage:
             upper = self.buffer_size if self.full else self.pos
-            return self._get_samples(self.rng.integers(0, upper, size=batch_size), env=env)
-        if self.full:  # never sample the slot at `pos`: its next observation is being overwritten
-            inds = (self.rng.integers(1, self.buffer_size, size=batch_size) + self.pos) % self.buffer_size
+            inds = rng.integers(0, upper, size=batch_size)
+        elif self.full:  # never sample the slot at `pos`: its next observation is being overwritten
+            inds = (rng.integers(1, self.buffer_size, size=batch_size) + self.pos) % self.buffer_size
         else:
-            inds = self.rng.integers(0, self.pos, size=batch_size)
-        return self._get_samples(inds, env=env)
+            inds = rng.integers(0, self.pos, size=batch_size)
+        return self._samples_at(inds, env, rng, batch_reward)
 
     def _get_samples(self, batch_inds: np.ndarray, env: Any = None) -> Any:
+        return self._samples_at(batch_inds, env, self.rng, self.batch_reward)
+
+    def _samples_at(self, batch_inds: np.ndarray, env: Any, rng: np.random.Generator,
+                    batch_reward: BatchReward | None) -> Any:
         # SB3 draws the env column from the global generator; draw it from ours instead.
+        seed = int(rng.integers(2**31))
         state = np.random.get_state()
-        np.random.seed(int(self.rng.integers(2**31)))
         try:
-            return super()._get_samples(batch_inds, env=env)
+            np.random.seed(seed)
+            samples = super()._get_samples(batch_inds, env=env)
+            if batch_reward is None:
+                return samples
+            np.random.seed(seed)  # SB3's first draw is the env column: replay it to find the transitions
+            env_inds = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
         finally:
             np.random.set_state(state)
+        if self.optimize_memory_usage:
+            next_obs = self.observations[(batch_inds + 1) % self.buffer_size, env_inds]
+        else:
+            next_obs = self.next_observations[batch_inds, env_inds]
+        r = batch_reward(self.observations[batch_inds, env_inds], next_obs, self.task_rewards[batch_inds, env_inds],
+                         self.successes[batch_inds, env_inds])
+        return samples._replace(rewards=self.to_torch(np.asarray(r, np.float32).reshape(-1, 1)))
+
+    def view(self, batch_reward: BatchReward | None, seed: int) -> ReplayBufferView:
+        """The same transitions sampled with another reward and generator (FuRL's relay agent)."""
+        return ReplayBufferView(self, batch_reward, seed)
 
     @property
     def n_stored(self) -> int:
@@ -76,14 +114,16 @@ class ShapedReplayBuffer(ReplayBuffer):
         return (self.buffer_size if self.full else self.pos) * self.n_envs
 
     def relabel(self, r_vlm: Callable[[np.ndarray], np.ndarray], weight: float, task_scale: float = 1.0) -> int:
-        """rewards = task_scale * r_task + weight * r_vlm(obs) for every stored transition; returns the count."""
+        """rewards = task_scale * r_task + weight * r_vlm(obs) + bonus for every stored transition; returns how many."""
         rows = self.buffer_size if self.full else self.pos
         obs = self.observations[:rows].reshape(rows * self.n_envs, -1)
         flat_task = self.task_rewards[:rows].reshape(-1)
+        flat_bonus = self.bonus[:rows].reshape(-1)
         out = self.rewards[:rows].reshape(-1)  # a view: writes land in the buffer
         for lo in range(0, len(obs), RELABEL_CHUNK):
             hi = min(lo + RELABEL_CHUNK, len(obs))
-            out[lo:hi] = task_scale * flat_task[lo:hi] + weight * np.asarray(r_vlm(obs[lo:hi]), dtype=np.float32)
+            out[lo:hi] = (task_scale * flat_task[lo:hi] + weight * np.asarray(r_vlm(obs[lo:hi]), dtype=np.float32)
+                          + flat_bonus[lo:hi])
         return rows * self.n_envs
 
     # --- checkpointing: plain arrays, no pickle ---------------------------------------------------
@@ -92,6 +132,7 @@ class ShapedReplayBuffer(ReplayBuffer):
         arrays = {
             "observations": self.observations[:rows], "actions": self.actions[:rows],
             "rewards": self.rewards[:rows], "task_rewards": self.task_rewards[:rows],
+            "bonus": self.bonus[:rows], "successes": self.successes[:rows],
             "dones": self.dones[:rows], "timeouts": self.timeouts[:rows],
             "meta": np.array([self.pos, int(self.full), self.buffer_size, self.n_envs], dtype=np.int64),
         }
@@ -112,7 +153,45 @@ class ShapedReplayBuffer(ReplayBuffer):
             names.append("next_observations")
         for name in names:
             getattr(self, name)[:rows] = arrays[name]
+        for name in ("bonus", "successes"):  # absent from checkpoints written before they existed
+            getattr(self, name)[:rows] = arrays[name] if name in arrays else 0.0
         self.pos, self.full = pos, bool(full)
+
+
+class ReplayBufferView:
+    """A `ShapedReplayBuffer`'s transitions seen by a second agent: own generator, own sample-time reward.
+
+    Everything but ``sample`` reads through to the shared buffer, so both agents learn from one buffer.
+    """
+
+    def __init__(self, base: ShapedReplayBuffer, batch_reward: BatchReward | None, seed: int) -> None:
+        self.base, self.batch_reward = base, batch_reward
+        self.rng = np.random.default_rng(seed)
+
+    def sample(self, batch_size: int, env: Any = None) -> Any:
+        return self.base.sample_with(self.rng, batch_size, env, self.batch_reward)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.base, name)
+
+
+ActionHook = Callable[[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+"""``(last_obs, actions, buffer_actions) -> (actions, buffer_actions)``: replaces an off-policy agent's choice."""
+
+
+def set_action_hook(agent: Any, hook: ActionHook) -> None:
+    """Route an off-policy agent's exploration actions through ``hook`` (FuRL's relay agent acts for some envs).
+
+    SB3's ``collect_rollouts`` asks ``_sample_action`` for every vector-env step; an instance attribute wraps it.
+    """
+    original = agent._sample_action
+
+    def _sample_action(learning_starts: int, action_noise: Any = None,
+                       n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        actions, buffer_actions = original(learning_starts, action_noise, n_envs)
+        return hook(np.asarray(agent._last_obs), actions, buffer_actions)
+
+    agent._sample_action = _sample_action
 
 
 def linear_schedule(start: float, end: float) -> Callable[[float], float]:
@@ -128,9 +207,40 @@ def _ent_coef(value: str) -> str | float:
     return value if value.startswith("auto") else float(value)
 
 
-def build_agent(cfg: AgentConfig, env: Any, seed: int, total_steps: int, n_envs: int, verbose: int = 0) -> Any:
-    """An SBX or SB3 TQC/SAC on ``env`` with the paper's hyperparameters and a ShapedReplayBuffer."""
+def ppo_settings(cfg: RunConfig) -> dict[str, Any]:
+    """PPO's constructor arguments from the ``roboclip`` section (PPO exists for roboclip/original only)."""
+    r = cfg.roboclip
+    return {"n_steps": r.ppo_n_steps, "batch_size": r.ppo_batch_size or r.ppo_n_steps * cfg.env.n_envs,
+            "n_epochs": r.ppo_n_epochs, "ent_coef": r.ppo_ent_coef, "learning_rate": r.ppo_learning_rate,
+            "policy_kwargs": {"net_arch": list(r.ppo_net_arch)}}
+
+
+def agent_kind(cfg: RunConfig) -> str:
+    """The algorithm a run trains: ``agent.name``, except RoboCLIP's original variant, which trains PPO."""
+    from harness.runs import base_variant  # sweep labels (``original+agent.gamma=0.9``) name the same variant
+
+    return "ppo" if (cfg.method, base_variant(cfg.variant)) == ("roboclip", "original") else cfg.agent.name
+
+
+def rollout_transitions(cfg: RunConfig) -> int:
+    """Transitions (all envs) an agent collects between training phases: runs are whole multiples of it."""
+    if agent_kind(cfg) == "ppo":
+        return cfg.roboclip.ppo_n_steps * cfg.env.n_envs
+    return cfg.agent.train_every
+
+
+def build_agent(cfg: AgentConfig, env: Any, seed: int, total_steps: int, n_envs: int, verbose: int = 0,
+                ppo: dict[str, Any] | None = None) -> Any:
+    """An SBX or SB3 TQC/SAC on ``env`` with the paper's hyperparameters and a ShapedReplayBuffer.
+
+    With ``ppo`` (`ppo_settings`, for roboclip/original) it builds SB3's PPO instead, the RoboCLIP repository's
+    agent: on-policy, no replay buffer; of the agent section only ``gamma`` applies.
+    """
     AGENTS.get(cfg.name)
+    if ppo is not None:
+        from stable_baselines3 import PPO
+
+        return PPO("MlpPolicy", env, gamma=cfg.gamma, seed=seed, verbose=verbose, device="cpu", **ppo)
     kwargs: dict[str, Any] = dict(
         learning_rate=linear_schedule(cfg.learning_rate_start, cfg.learning_rate_end),
         buffer_size=cfg.buffer_size,
@@ -186,6 +296,16 @@ def save_agent_state(model: Any, path: Path, policy_keys: dict[str, np.ndarray] 
 
     ``policy_keys`` (from `policy_key_snapshot`) replaces the policy's current keys in the file.
     """
+    path.write_bytes(agent_state_bytes(model, policy_keys))
+
+
+def load_agent_state(model: Any, path: Path) -> None:
+    """Inverse of `save_agent_state` on an agent built with the same config."""
+    load_agent_state_bytes(model, path.read_bytes(), str(path))
+
+
+def agent_state_bytes(model: Any, policy_keys: dict[str, np.ndarray] | None = None) -> bytes:
+    """`save_agent_state`'s payload in memory (a second agent's state inside a method's checkpoint)."""
     if _is_sbx(model):
         from flax import serialization
 
@@ -197,8 +317,7 @@ def save_agent_state(model: Any, path: Path, policy_keys: dict[str, np.ndarray] 
         }
         if policy_keys:
             payload["keys"].update(policy_keys)
-        path.write_bytes(serialization.msgpack_serialize(payload))
-        return
+        return bytes(serialization.msgpack_serialize(payload))
     import torch
 
     state = {"policy": model.policy.state_dict()}
@@ -211,19 +330,19 @@ def save_agent_state(model: Any, path: Path, policy_keys: dict[str, np.ndarray] 
         state["log_ent_coef"] = model.log_ent_coef.detach().clone()
     buf = io.BytesIO()
     torch.save(state, buf)
-    path.write_bytes(buf.getvalue())
+    return buf.getvalue()
 
 
-def load_agent_state(model: Any, path: Path) -> None:
-    """Inverse of `save_agent_state` on an agent built with the same config."""
+def load_agent_state_bytes(model: Any, data: bytes, where: str = "agent state") -> None:
+    """Inverse of `agent_state_bytes` on an agent built with the same config."""
     if _is_sbx(model):
         import jax.numpy as jnp
         from flax import serialization
 
-        payload = serialization.msgpack_restore(path.read_bytes())
+        payload = serialization.msgpack_restore(data)
         for name, current in _sbx_states(model).items():
             if name not in payload:
-                raise ValueError(f"agent checkpoint {path} lacks {name!r}; it was written by a different agent")
+                raise ValueError(f"agent checkpoint {where} lacks {name!r}; it was written by a different agent")
             restored = serialization.from_state_dict(current, payload[name])
             owner, attr = (model.policy, name.split(".", 1)[1]) if name.startswith("policy.") else (model, name)
             setattr(owner, attr, restored)
@@ -234,7 +353,7 @@ def load_agent_state(model: Any, path: Path) -> None:
         return
     import torch
 
-    state = torch.load(io.BytesIO(path.read_bytes()), weights_only=True)
+    state = torch.load(io.BytesIO(data), weights_only=True)
     model.policy.load_state_dict(state["policy"])
     for name in model._get_torch_save_params()[0]:
         obj = model

@@ -81,6 +81,13 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--min-seeds", type=int, default=None, help="seeds each reported cell must have")
     rep.add_argument("--at-step", type=int, default=None, help="score runs at this step instead of their last eval")
 
+    from harness.sweep import SWEEP_EPILOG, add_sweep_arguments
+
+    swp = sub.add_parser("sweep", help="run a grid of runs (tasks x methods x variants x seeds...) locally or on Ray",
+                         description="Expand a grid to runs with stable ids, skip complete ones, run the rest.",
+                         epilog=SWEEP_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_sweep_arguments(swp)
+
     _add_optional_commands(sub)
     return p
 
@@ -188,7 +195,17 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"list": cmd_list, "run": cmd_run, "show": cmd_show, "config": cmd_config, "report": cmd_report}
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from harness import sweep
+
+    try:
+        return sweep.cmd_sweep(args)
+    except sweep.SweepError as err:
+        raise CliError(str(err)) from None
+
+
+COMMANDS = {"list": cmd_list, "run": cmd_run, "show": cmd_show, "config": cmd_config, "report": cmd_report,
+            "sweep": cmd_sweep}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -206,7 +206,7 @@ class MvrConfig:
     """Epochs without validation improvement before stopping."""
     val_fraction: float = 0.05
     """Held-out fraction of D's state sequences for early stopping and diagnostics."""
-    min_segments: int = 16
+    min_segments: int = 8
     """Segments D must hold before the first fit."""
     score_scale: float = 1.0
     """Multiplier of psi differences in h_vid = sigma(scale * (psi_i - psi_j)); 1 in the paper, 100 in its code."""
@@ -224,6 +224,193 @@ class MvrConfig:
         _in_range(self, "val_fraction", 0.0, 0.5)
         if self.min_segments < 4:
             raise ConfigError(f"mvr.min_segments must be >= 4 (pairs and a validation split), got {self.min_segments}")
+
+
+def _state_model_checks(obj: Any, min_name: str) -> None:
+    """The checks every state reward model section shares (VLM-RM, RoboCLIP's fraction mode, FuRL)."""
+    _positive(obj, "update_every", "dataset_size", "hidden", "batch_size", "max_epochs", "patience", min_name)
+    _in_range(obj, "val_fraction", 0.0, 0.5)
+    _in_range(obj, "lr", 0.0, 1.0, low_open=True)
+
+
+@dataclass(frozen=True)
+class VlmRmConfig:
+    """VLM-RM (Rocamonde et al.) as the MVR paper ran it: CLIP rewards fitted by a state model, on TQC."""
+
+    weight: float = 0.1
+    """w in r = r_task + w * f_VLM-RM(s) (MVR's default: the paper aligns VLM-RM's other settings with MVR)."""
+    alpha: float = 0.5
+    """Goal-baseline regularisation alpha in [0, 1] (0: the plain CLIP cosine; 0.5 in the VLM-RM repository)."""
+    target_prompts: str = ""
+    """Target prompts separated by '|' (empty: the task's prompt)."""
+    baseline_prompts: str = ""
+    """Baseline prompts separated by '|' (empty: the suite's, 'a humanoid robot' or 'a robot gripper')."""
+    view: str = ""
+    """Camera view to film (empty: the task's single view, cam_default for humanoid, corner2 for CW10)."""
+    render_every: int = 9
+    """Film one of every this many finished episodes (MVR's T_render)."""
+    frame_stride: int = 8
+    """Steps between the filmed frames of an episode (8: MVR's budget of 8 frames per 64 steps)."""
+    update_every: int = 100_000
+    """Environment steps between refits of the state reward model (MVR's T_update); the buffer is relabeled."""
+    dataset_size: int = 20_000
+    """Capacity of the (state, CLIP reward) dataset in frames (oldest out first)."""
+    hidden: int = 512
+    """Hidden width of the state reward model (two hidden ReLU layers, like MVR's g_state)."""
+    lr: float = 5e-4
+    """AdamW learning rate of the state reward model."""
+    weight_decay: float = 1e-3
+    """AdamW weight decay of the state reward model."""
+    batch_size: int = 256
+    """Frames per gradient step of the MSE fit."""
+    max_epochs: int = 50
+    """Upper bound on passes over the dataset per refit (early stopping usually ends sooner)."""
+    patience: int = 5
+    """Epochs without validation improvement before stopping."""
+    val_fraction: float = 0.05
+    """Held-out fraction of the filmed episodes for early stopping."""
+    min_frames: int = 16
+    """Frames the dataset must hold before the first fit."""
+
+    def validate(self) -> None:
+        _state_model_checks(self, "min_frames")
+        _positive(self, "render_every", "frame_stride")
+        _in_range(self, "alpha", 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class RoboclipConfig:
+    """RoboCLIP (Sontakke et al.): the episode video's similarity to the prompt, added at its last transition."""
+
+    weight: float = 1.0
+    """Multiplier of the end-of-episode similarity (1: unscaled, as RoboCLIP; the MVR paper gives no weight)."""
+    task_reward_scale: float = 1.0
+    """Multiplier of r_task (1: task reward added, as the MVR paper ran both variants; 0: the repository's)."""
+    view: str = ""
+    """Camera view to film (empty: the task's single view, cam_default for humanoid, corner2 for CW10)."""
+    render_every: int = 1
+    """Film one of every this many episodes (1: all, exact rewards); others get the state model's prediction."""
+    model_stride: int = 8
+    """Every this many states of a filmed episode enter the state model's dataset (render_every > 1 only)."""
+    update_every: int = 100_000
+    """Environment steps between refits of the state model (render_every > 1 only)."""
+    dataset_size: int = 20_000
+    """Capacity of the state model's (state, episode similarity) dataset."""
+    hidden: int = 512
+    """Hidden width of the state model."""
+    lr: float = 5e-4
+    """AdamW learning rate of the state model."""
+    weight_decay: float = 1e-3
+    """AdamW weight decay of the state model."""
+    batch_size: int = 256
+    """States per gradient step of the MSE fit."""
+    max_epochs: int = 50
+    """Upper bound on passes over the dataset per refit."""
+    patience: int = 5
+    """Epochs without validation improvement before stopping."""
+    val_fraction: float = 0.05
+    """Held-out fraction of the filmed episodes for early stopping."""
+    min_episodes: int = 4
+    """Filmed episodes the dataset must hold before the first fit."""
+    ppo_n_steps: int = 128
+    """original (which trains SB3 PPO, not agent.name): PPO steps per env per rollout (the repository's n_steps)."""
+    ppo_batch_size: int = 0
+    """original: PPO minibatch size (0: n_steps * n_envs, one minibatch per rollout, as the repository)."""
+    ppo_n_epochs: int = 1
+    """original: PPO epochs per rollout (the repository's)."""
+    ppo_ent_coef: float = 0.5
+    """original: PPO entropy coefficient (the repository's)."""
+    ppo_learning_rate: float = 3e-4
+    """original: PPO learning rate (SB3's default, which the repository keeps)."""
+    ppo_net_arch: tuple[int, ...] = (64, 64)
+    """original: PPO policy and value hidden widths (SB3's default MlpPolicy)."""
+
+    def validate(self) -> None:
+        _state_model_checks(self, "min_episodes")
+        _positive(self, "render_every", "model_stride", "ppo_n_steps", "ppo_n_epochs")
+        if self.ppo_batch_size < 0:
+            raise ConfigError(f"roboclip.ppo_batch_size must be >= 0 (0: n_steps * n_envs), got {self.ppo_batch_size}")
+        if not self.ppo_net_arch or any(w <= 0 for w in self.ppo_net_arch):
+            raise ConfigError(f"roboclip.ppo_net_arch must be positive layer widths, got {self.ppo_net_arch}")
+
+
+@dataclass(frozen=True)
+class FurlConfig:
+    """FuRL (Fu et al.): fuzzy VLM rewards from projection heads aligned online, plus relay RL."""
+
+    rho: float = 0.05
+    """rho in the critic reward (success - 1) + rho * r_vlm, recomputed for every sampled batch."""
+    task_reward: Literal["auto", "sparse", "env"] = "auto"
+    """sparse: success - 1 (FuRL); env: r_task (the MVR paper's humanoid runs); auto: sparse if the task has success."""
+    view: str = ""
+    """Camera view to film (empty: the task's single view, cam_default for humanoid, corner2 for CW10)."""
+    render_every: int = 9
+    """Film one of every this many finished episodes (MVR's rendering schedule, as the MVR paper ran FuRL)."""
+    frame_stride: int = 8
+    """Steps between the filmed frames of an episode (8: MVR's frame budget)."""
+    proj_hidden: int = 256
+    """Hidden width of the two projection heads (FuRL: 256)."""
+    proj_dim: int = 64
+    """Output width of the projection heads (FuRL: 64)."""
+    proj_lr: float = 1e-4
+    """Adam learning rate of the projection heads (FuRL's)."""
+    proj_batch_size: int = 256
+    """Embeddings per projection-head step."""
+    proj_steps: int = 0
+    """Projection-head steps per rollout (0: one per agent gradient step, as FuRL's one per env step)."""
+    margin: float = 0.1
+    """Cosine margin of both alignment losses (FuRL's RewardModel default)."""
+    l2_margin: float = 0.25
+    """Before the first success: frame pairs whose goal distances differ by more than this are ordered."""
+    gap: int = 10
+    """Lag in steps between a positive embedding and its lagged positive (FuRL's gap)."""
+    embed_buffer_size: int = 20_000
+    """Capacity of each of the positive and negative embedding buffers (FuRL's)."""
+    relay: bool = True
+    """Relay RL: a task-reward SAC agent acts in alternating segments until relay_threshold positives."""
+    relay_threshold: int = 2500
+    """Positive embeddings (states of successful episodes up to their success) that end relay RL."""
+    relay_segments: tuple[int, ...] = (50, 100, 150, 200)
+    """Segment lengths drawn per episode for the alternation of the two agents (FuRL's relay_freqs)."""
+    relay_noise: float = 0.2
+    """Standard deviation of the Gaussian noise added to the relay agent's actions (FuRL's expl_noise)."""
+    relay_lr: float = 1e-4
+    """Learning rate of the relay SAC agent (FuRL's)."""
+    relay_net_arch: tuple[int, ...] = (256, 256)
+    """Hidden widths of the relay SAC agent (FuRL's)."""
+    update_every: int = 100_000
+    """Environment steps between refits of the state-to-embedding model (MVR's T_update)."""
+    dataset_size: int = 20_000
+    """Capacity of the (state, frozen image embedding) dataset in frames."""
+    hidden: int = 512
+    """Hidden width of the state-to-embedding model."""
+    lr: float = 5e-4
+    """AdamW learning rate of the state-to-embedding model."""
+    weight_decay: float = 1e-3
+    """AdamW weight decay of the state-to-embedding model."""
+    batch_size: int = 256
+    """Frames per gradient step of the state-to-embedding fit."""
+    max_epochs: int = 50
+    """Upper bound on passes over the dataset per refit."""
+    patience: int = 5
+    """Epochs without validation improvement before stopping."""
+    val_fraction: float = 0.05
+    """Held-out fraction of the filmed episodes for early stopping."""
+    min_frames: int = 16
+    """Frames the dataset must hold before the first fit."""
+
+    def validate(self) -> None:
+        _state_model_checks(self, "min_frames")
+        _positive(self, "render_every", "frame_stride", "proj_hidden", "proj_dim", "proj_batch_size", "gap",
+                  "embed_buffer_size", "relay_threshold")
+        _in_range(self, "proj_lr", 0.0, 1.0, low_open=True)
+        _in_range(self, "relay_lr", 0.0, 1.0, low_open=True)
+        if self.proj_steps < 0:
+            raise ConfigError(f"furl.proj_steps must be >= 0 (0: one per agent gradient step), got {self.proj_steps}")
+        if not self.relay_segments or any(n <= 0 for n in self.relay_segments):
+            raise ConfigError(f"furl.relay_segments must be positive step counts, got {self.relay_segments}")
+        if not self.relay_net_arch or any(w <= 0 for w in self.relay_net_arch):
+            raise ConfigError(f"furl.relay_net_arch must be positive layer widths, got {self.relay_net_arch}")
 
 
 @dataclass(frozen=True)
@@ -270,6 +457,12 @@ class RunConfig:
     """VLM backbone."""
     mvr: MvrConfig = field(default_factory=MvrConfig)
     """MVR method settings."""
+    vlm_rm: VlmRmConfig = field(default_factory=VlmRmConfig)
+    """VLM-RM method settings."""
+    roboclip: RoboclipConfig = field(default_factory=RoboclipConfig)
+    """RoboCLIP method settings."""
+    furl: FurlConfig = field(default_factory=FurlConfig)
+    """FuRL method settings."""
     log: LogConfig = field(default_factory=LogConfig)
     """Logging."""
 
@@ -323,7 +516,9 @@ def field_docs(cls: type) -> dict[str, str]:
     return docs
 
 
+@cache
 def _hints(cls: type) -> dict[str, Any]:
+    """Resolved field types of a config class (cached: validation asks for them on every field check)."""
     return typing.get_type_hints(cls)
 
 

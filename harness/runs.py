@@ -54,6 +54,23 @@ def run_dir(cfg: RunConfig) -> Path:
     return Path(cfg.out).joinpath(*parts)
 
 
+VARIANT_LABEL_SEP = "+"
+"""Separates a method's variant from sweep labels in a variant name (``views-2+w=0.5``, ``default+agent=sac``)."""
+
+
+def base_variant(variant: str | None) -> str | None:
+    """The method's own variant of a variant name: ``views-2+w=0.5`` -> ``views-2``, ``default+agent=sac`` -> None.
+
+    A sweep (`harness.sweep`) gives runs that differ only in a swept config value (w, the agent, the backbone)
+    their own run directory and report column by appending ``+key=value`` labels to the variant; the labels
+    only name the difference, which the config values make. Methods and variant checks see this base.
+    """
+    if variant is None or VARIANT_LABEL_SEP not in variant:
+        return variant
+    base = variant.split(VARIANT_LABEL_SEP, 1)[0]
+    return None if base in ("", "default") else base
+
+
 # --- atomic file writes ---------------------------------------------------------------------------
 
 

@@ -7,6 +7,7 @@ rollouts, evaluates and checkpoints at rollout boundaries (where a resume contin
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import random
 import sys
@@ -29,6 +30,7 @@ from harness.runs import (
     RunDir,
     RunDirError,
     atomic_write_json,
+    base_variant,
     clean_stale_tmp,
     latest_checkpoint,
     read_json,
@@ -54,8 +56,10 @@ class RunResult:
 
 
 def build_method(cfg: RunConfig, task: TaskSpec) -> RewardMethod:
-    check_variant(cfg.method, cfg.variant)
-    return METHODS.get(cfg.method)(cfg, task)
+    """The run's reward method; it sees its own variant (sweep labels such as ``+w=0.5`` stripped)."""
+    variant = base_variant(cfg.variant)
+    check_variant(cfg.method, variant)
+    return METHODS.get(cfg.method)(dataclasses.replace(cfg, variant=variant) if variant != cfg.variant else cfg, task)
 
 
 def make_env_fn(task: TaskSpec, seed: int, record_physics: bool, sparse: bool) -> Any:
@@ -143,7 +147,7 @@ class TrainingSession:
     def __init__(self, cfg: RunConfig, task: TaskSpec, run: RunDir) -> None:
         self.cfg, self.task, self.run = cfg, task, run
         self.method = build_method(cfg, task)
-        sparse = cfg.variant == "sparse"
+        sparse = base_variant(cfg.variant) == "sparse"
         if sparse and task.metric != "success":
             raise ValueError(f"variant 'sparse' needs a task with a success flag; {task.key} has none")
         record = self.method.needs_physics
@@ -371,7 +375,7 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
         from dataclasses import replace
 
         cfg = replace(cfg, steps=task.paper_budget)
-    check_variant(cfg.method, cfg.variant)
+    check_variant(cfg.method, base_variant(cfg.variant))
     unit = agent_lib.rollout_transitions(cfg)  # the agent collects whole rollouts of this many transitions
     if cfg.steps % unit:
         from dataclasses import replace

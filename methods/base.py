@@ -80,6 +80,12 @@ class RewardMethod(ABC):
     """Multiplier of r_task in the stored reward (0 for VLM-only ablations)."""
     backbone: str | None = None
     """Backbone name the harness builds a `VideoScorer` for (None: the method renders nothing)."""
+    backbone_options: dict[str, Any] = {}
+    """Extra options for that backbone's factory (RoboCLIP original: S3D's raw dot product)."""
+    segment_length: int | None = None
+    """Steps per scored clip (None: ``mvr.segment_length``; 1: single frames; 0: one clip per whole episode)."""
+    segment_stride: int | None = None
+    """Steps between clip starts (None: ``mvr.segment_stride``; 0: the clip length)."""
 
     def __init__(self, cfg: RunConfig, task: TaskSpec) -> None:
         self.cfg, self.task = cfg, task
@@ -101,6 +107,16 @@ class RewardMethod(ABC):
     def update(self, step: int) -> UpdateReport | None:
         """Called after every env step batch; refit when due and say whether the reward changed."""
         return None
+
+    def setup(self, agent: Any, scorer: Any) -> None:  # noqa: B027  (optional hook)
+        """Called once the agent and the `VideoScorer` (None for methods that render nothing) exist."""
+
+    def episode_bonus(self, episode: Episode) -> float:
+        """A reward added to the episode's final transition before it is stored (RoboCLIP); 0 for most methods.
+
+        Called after `on_episode` and `on_segments` of the same episode.
+        """
+        return 0.0
 
     @property
     def needs_physics(self) -> bool:

@@ -2,10 +2,10 @@
 
 import copy
 
+import mujoco
 import numpy as np
 import pytest
 
-import mujoco
 import tasks
 from harness import gl
 from harness.rendering import SceneRenderer, capture_state

@@ -1,0 +1,5 @@
+"""FuRL: fuzzy VLM rewards from online-aligned projection heads, recomputed per sampled batch, plus relay RL."""
+
+from methods.furl.method import Furl
+
+__all__ = ["Furl"]

@@ -1,0 +1,149 @@
+"""VLM-RM in the MVR paper's comparison (appendix "VLM Baselines"): r = r_task + w * f_VLM-RM(s).
+
+VLM-RM rewards every frame with a CLIP goal-baseline score; querying CLIP at every step does not scale,
+so the MVR paper films at MVR's rate and fits a state reward model to the CLIP scores with MSE (no
+ranking loss, "to ensure maximum consistency with the original"), refitted on MVR's schedule, with the
+buffer relabeled after each refit. Here: one of every ``render_every`` episodes is filmed from one
+view, a frame every ``frame_stride`` steps (MVR's frame budget), each scored by `GoalBaselineReward`;
+f is a two-hidden-layer MLP on the state of the frame. Default backbone: CLIP ViT-H-14 laion2b_s32b_b79k.
+
+Deviations from VLM-RM itself (all the MVR paper's): TQC instead of SAC, the task reward added, a state
+model instead of a CLIP query per step. alpha is not given in the MVR paper: 0.5, the VLM-RM repository's.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from methods.base import Episode, RewardMethod, Segment, UpdateReport
+from methods.common import (
+    NumpyMLP,
+    RegressionData,
+    RegressionFit,
+    StateModel,
+    fit_regression,
+    load_torch_state,
+    pearson,
+    single_view,
+    split_prompts,
+    torch_state,
+)
+from methods.vlm_rm.reward import GoalBaselineReward
+
+DEFAULT_BACKBONE = "clip:ViT-H-14/laion2b_s32b_b79k"
+VLM_RM_VARIANTS = ("vlm-only",)
+"""vlm-only: r = w * f(s) without the task reward, VLM-RM's own reward."""
+BASELINE_PROMPTS = {"humanoid": "a humanoid robot", "cw10": "a robot gripper"}
+"""The baseline prompt b per suite (VLM-RM's humanoid baseline; the analogue for MetaWorld)."""
+
+
+class VlmRm(RewardMethod):
+    """CLIP goal-baseline rewards of filmed frames, regressed on states (MSE) and added to r_task."""
+
+    name = "vlm-rm"
+    shapes_reward = True
+    segment_length = 1  # single frames: CLIP is an image model
+
+    def __init__(self, cfg: Any, task: Any) -> None:
+        super().__init__(cfg, task)
+        c = cfg.vlm_rm
+        if cfg.variant not in (None, *VLM_RM_VARIANTS):
+            raise ValueError(f"unknown VLM-RM variant {cfg.variant!r}; valid: {', '.join(VLM_RM_VARIANTS)}")
+        self.weight = c.weight
+        self.task_reward_scale = 0.0 if cfg.variant == "vlm-only" else 1.0
+        self.backbone = cfg.vlm.backbone or DEFAULT_BACKBONE
+        self.segment_stride = c.frame_stride
+        self.view = single_view(task, c.view)
+        self.target_prompts = split_prompts(c.target_prompts) or [task.prompt]
+        self.baseline_prompts = split_prompts(c.baseline_prompts) or [BASELINE_PROMPTS.get(task.suite, "a robot")]
+        self.rng = np.random.default_rng([cfg.seed, 0x564C4D])
+        torch.manual_seed(cfg.seed)
+        self.model = StateModel(task.obs_dim, c.hidden, 1)
+        self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=c.lr, weight_decay=c.weight_decay)
+        self.fit_settings = RegressionFit.of(c)
+        self.data = RegressionData(c.dataset_size)
+        self.clip_reward: GoalBaselineReward | None = None
+        self.f: NumpyMLP | None = None
+        self.next_update = c.update_every
+        self.updates = 0
+        self._scored: dict[str, list[float]] = {"r": [], "ret": [], "succ": []}
+
+    def setup(self, agent: Any, scorer: Any) -> None:
+        if scorer is not None:
+            enc = scorer.backbone.encode_text
+            self.set_prompt_embeddings(enc(self.target_prompts), enc(self.baseline_prompts))
+
+    def set_prompt_embeddings(self, target: np.ndarray, baseline: np.ndarray) -> None:
+        """Build R from the target and baseline prompt embeddings [N, D] (the harness does this from the scorer)."""
+        self.clip_reward = GoalBaselineReward(target, baseline, self.cfg.vlm_rm.alpha)
+
+    # --- reward ---
+    def reward(self, states: np.ndarray) -> np.ndarray:
+        if self.f is None:
+            return np.zeros(len(states), np.float32)
+        return self.f(states)[:, 0]
+
+    # --- data ---
+    def wants_render(self, episode: Episode) -> list[str] | None:
+        return None if episode.index % self.cfg.vlm_rm.render_every else [self.view]
+
+    def on_episode(self, episode: Episode) -> None:
+        self._last_episode = episode
+
+    def on_segments(self, segments: list[Segment]) -> None:
+        if not segments:
+            return
+        if self.clip_reward is None:
+            raise RuntimeError("VLM-RM has no prompt embeddings: call setup() or set_prompt_embeddings() first")
+        r = self.clip_reward(np.stack([s.embedding for s in segments]))
+        states = np.stack([s.states[0] for s in segments])  # one-frame segments: the filmed state
+        self.data.add(states, r, np.array([s.episode_index for s in segments]))
+        ep = getattr(self, "_last_episode", None)
+        if ep is not None and ep.index == segments[0].episode_index:
+            self._scored["r"].append(float(r.mean()))
+            self._scored["ret"].append(ep.task_return)
+            self._scored["succ"].append(float(ep.successes[-1]) if len(ep.successes) else 0.0)
+
+    # --- learning ---
+    def update(self, step: int) -> UpdateReport | None:
+        if step < self.next_update:
+            return None
+        c = self.cfg.vlm_rm
+        while self.next_update <= step:
+            self.next_update += c.update_every
+        metrics: dict[str, float] = {"dataset_size": float(len(self.data))}
+        sc = self._scored
+        if sc["r"]:
+            metrics["clip_reward_mean"] = float(np.mean(sc["r"]))
+            metrics["corr_clip_return"] = pearson(sc["r"], sc["ret"])
+            metrics["corr_clip_success"] = pearson(sc["r"], sc["succ"])
+        self._scored = {k: [] for k in sc}
+        if len(self.data) < c.min_frames:
+            metrics["skipped_too_few_frames"] = 1.0
+            return UpdateReport(step, reward_changed=False, metrics=metrics)
+        metrics.update(fit_regression(self.model, self.optimizer, self.data, self.fit_settings, self.rng))
+        self.f = NumpyMLP(self.model.net)
+        self.updates += 1
+        metrics["updates"] = float(self.updates)
+        return UpdateReport(step, reward_changed=True, metrics=metrics)
+
+    def diagnostics(self) -> dict[str, float]:
+        return {"updates": float(self.updates), "dataset_size": float(len(self.data))}
+
+    # --- checkpoint ---
+    def state_dict(self) -> dict[str, Any]:
+        return {"torch": torch_state(self.model, self.optimizer), "data": self.data.state_dict(),
+                "rng": self.rng.bit_generator.state, "next_update": self.next_update, "updates": self.updates,
+                "fitted": self.f is not None, "scored": self._scored}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        load_torch_state(self.model, self.optimizer, state["torch"])
+        self.data.load_state_dict(state["data"])
+        self.rng.bit_generator.state = state["rng"]
+        self.next_update = int(state["next_update"])
+        self.updates = int(state["updates"])
+        self._scored = {k: list(v) for k, v in state["scored"].items()}
+        self.f = NumpyMLP(self.model.net) if state["fitted"] else None
