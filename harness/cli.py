@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from harness.backbones.weights import MissingWeightsError
 from harness.config import ConfigError, iter_keys, parse_set_args, resolve_config, to_dict
 from harness.registry import UnknownNameError
 from harness.runs import RunDirError
@@ -213,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
     handler = COMMANDS.get(args.command) or getattr(args, "handler", None)
     try:
         return int(handler(args) or 0)
-    except (ConfigError, UnknownNameError, RunDirError, CliError) as err:
+    except (ConfigError, UnknownNameError, RunDirError, CliError, MissingWeightsError) as err:
         if os.environ.get("MVR_HARNESS_DEBUG"):
             raise
         print(f"harness {args.command}: error: {err}", file=sys.stderr)
