@@ -198,7 +198,7 @@ def _fit_regression(model: StateModel, optimizer: torch.optim.Optimizer, data: R
         train_loss = float(np.mean(losses)) if losses else float("nan")
         if not len(val_idx):
             continue
-        model.eval()
+        model.train(False)
         with torch.no_grad():
             vloss = float(_loss(model(x_val), y_val))
         if vloss < best[0] - 1e-9:
@@ -209,7 +209,7 @@ def _fit_regression(model: StateModel, optimizer: torch.optim.Optimizer, data: R
                 break
     if len(val_idx):
         model.load_state_dict(best[1])
-    model.eval()
+    model.train(False)
     out = {"epochs": float(epoch), "train_rows": float(len(train_idx)), "val_rows": float(len(val_idx)),
            "train_mse": train_loss}
     if len(val_idx):
