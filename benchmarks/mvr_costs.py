@@ -2,6 +2,7 @@
 
     python benchmarks/mvr_costs.py micro                       # reward per step, relabel 1e6 (seconds)
     python benchmarks/mvr_costs.py run --steps 30000 --task window-close   # MVR (synthetic) vs task-only
+    python benchmarks/mvr_costs.py run --steps 30000 --side-by-side        # both arms at once, a core each
 
 The synthetic backbone scores segments from states, so the run comparison excludes the VLM's own cost
 (rendering + ViCLIP encoding; see the backbone benchmark for clips/s), as the issue asks.
@@ -10,10 +11,14 @@ The synthetic backbone scores segments from states, so the run comparison exclud
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -58,29 +63,60 @@ def micro(obs_dim: int) -> None:
           f"reward for 8 states {1e6 * per_call:.0f} us per env step; relabel {count:,} transitions {t_relabel:.2f} s")
 
 
-def run(task: str, steps: int, update_every: int) -> None:
+def one_arm(method: str, task: str, steps: int, update_every: int) -> dict[str, Any]:
+    """Train one arm in this process; its wall time and run directory."""
     from harness.config import resolve_config
     from harness.training import train
 
     common = {"task": task, "steps": steps, "log.progress": False, "log.tensorboard": False,
               "eval.every": 10 * steps, "checkpoint.every": 10 * steps}
-    walls = {}
-    for method, extra in (("task-only", {}), ("mvr", {"vlm.backbone": "synthetic", "mvr.update_every": update_every})):
-        out = tempfile.mkdtemp(prefix=f"bench-{method}-")
-        cfg = resolve_config({**common, **extra, "method": method, "out": out})
-        t = time.perf_counter()
-        result = train(cfg, log=lambda *_: None)
-        walls[method] = time.perf_counter() - t
-        rate = steps / walls[method]
-        print(f"{method}: {walls[method]:.1f} s for {steps} steps ({rate:.1f} steps/s) -> {result.path}", flush=True)
-        if method == "mvr":
-            from harness.runs import RunDir
+    extra = {"vlm.backbone": "synthetic", "mvr.update_every": update_every} if method == "mvr" else {}
+    out = tempfile.mkdtemp(prefix=f"bench-{method}-")
+    cfg = resolve_config({**common, **extra, "method": method, "out": out})
+    t = time.perf_counter()
+    result = train(cfg, log=lambda *_: None)
+    return {"method": method, "wall": time.perf_counter() - t, "path": str(result.path)}
 
-            for row in RunDir(result.path).read_updates():
-                keys = ("dataset_size", "reference_size", "relabeled", "relabel_s", "epochs", "val_pair_accuracy")
+
+def report(arms: list[dict[str, Any]], steps: int) -> None:
+    from harness.runs import RunDir
+
+    walls = {a["method"]: a["wall"] for a in arms}
+    for a in arms:
+        print(f"{a['method']}: {a['wall']:.1f} s for {steps} steps ({steps / a['wall']:.1f} steps/s) -> {a['path']}",
+              flush=True)
+        if a["method"] == "mvr":
+            for row in RunDir(Path(a["path"])).read_updates():
+                keys = ("dataset_size", "reference_size", "skipped_too_few_segments", "epochs", "fit_s",
+                        "relabeled", "relabel_s", "val_pair_accuracy")
                 print(f"  update at step {row['step']:.0f}: "
                       + ", ".join(f"{k}={row[k]:.3g}" for k in keys if k in row))
     print(f"MVR overhead over task-only (VLM excluded): {100 * (walls['mvr'] / walls['task-only'] - 1):+.1f}%")
+
+
+def run(task: str, steps: int, update_every: int, side_by_side: bool) -> None:
+    methods = ("task-only", "mvr")
+    if not side_by_side:
+        report([one_arm(m, task, steps, update_every) for m in methods], steps)
+        return
+    # both arms at once, each pinned to its own core, so machine load falls on both alike
+    cores = sorted(os.sched_getaffinity(0))
+    if len(cores) < 2:
+        raise SystemExit("--side-by-side needs two cores")
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    procs = []
+    for core, method in zip(cores, methods, strict=False):
+        cmd = [sys.executable, __file__, "arm", method, "--task", task, "--steps", str(steps),
+               "--update-every", str(update_every)]
+        procs.append(subprocess.Popen(["taskset", "-c", str(core), *cmd], stdout=subprocess.PIPE, text=True,
+                                      env=env))
+    arms = []
+    for p in procs:
+        out, _ = p.communicate()
+        if p.returncode:
+            raise SystemExit(f"an arm failed (exit {p.returncode})")
+        arms.append(json.loads(out.strip().splitlines()[-1]))
+    report(arms, steps)
 
 
 def main() -> int:
@@ -92,12 +128,20 @@ def main() -> int:
     r.add_argument("--task", default="window-close")
     r.add_argument("--steps", type=int, default=30_000)
     r.add_argument("--update-every", type=int, default=10_000)
+    r.add_argument("--side-by-side", action="store_true", help="run both arms at once, one core each")
+    one = sub.add_parser("arm", help="(internal) one arm of --side-by-side, printing JSON")
+    one.add_argument("method", choices=["task-only", "mvr"])
+    one.add_argument("--task", default="window-close")
+    one.add_argument("--steps", type=int, default=30_000)
+    one.add_argument("--update-every", type=int, default=10_000)
     a = p.parse_args()
     if a.what == "micro":
         for d in a.obs_dims:
             micro(d)
+    elif a.what == "arm":
+        print(json.dumps(one_arm(a.method, a.task, a.steps, a.update_every)))
     else:
-        run(a.task, a.steps, a.update_every)
+        run(a.task, a.steps, a.update_every, a.side_by_side)
     return 0
 
 

@@ -166,8 +166,7 @@ class VlmConfig:
 
     def validate(self) -> None:
         _positive(self, "batch_size")
-        if not (self.device in ("auto", "cpu", "cuda") or self.device.startswith("cuda:")):
-            raise ConfigError(f"vlm.device must be auto, cpu, cuda or cuda:N; got {self.device!r}")
+        _device_check(self, "vlm")
 
 
 @dataclass(frozen=True)
@@ -197,9 +196,11 @@ class MvrConfig:
     weight_decay: float = 1e-3
     """AdamW weight decay of the relevance model."""
     batch_pairs: int = 256
-    """Segment pairs per gradient step."""
+    """Independent pairs per step if segments_per_batch is 0; an epoch is pairs_per_epoch/batch_pairs steps."""
+    segments_per_batch: int = 24
+    """Segments per gradient step, all their pairs in the loss (24: 276 pairs); 0: batch_pairs independent pairs."""
     pairs_per_epoch: int = 12_800
-    """Pairs per training epoch."""
+    """Pairs per epoch (steps = pairs_per_epoch / batch_pairs), capped at one pass over the distinct pairs."""
     max_epochs: int = 50
     """Upper bound on epochs per update (early stopping usually ends sooner)."""
     patience: int = 5
@@ -216,14 +217,25 @@ class MvrConfig:
     """Grid points of the tabulated r_VLM = G(f) over [-1, 1]."""
     views: tuple[str, ...] = ()
     """Views to draw from (empty: the task rig's four azimuth views); variants override."""
+    device: str = "auto"
+    """Torch device for fitting f: ``auto`` (cuda if available), ``cpu``, ``cuda`` or ``cuda:N``."""
 
     def validate(self) -> None:
+        _device_check(self, "mvr")
+        if self.segments_per_batch == 1 or self.segments_per_batch < 0:
+            raise ConfigError(f"mvr.segments_per_batch must be 0 (independent pairs) or >= 2, "
+                              f"got {self.segments_per_batch}")
         _positive(self, "render_every", "segment_length", "segment_stride", "update_every", "dataset_size",
                   "reference_k", "hidden", "embed_dim", "batch_pairs", "pairs_per_epoch", "max_epochs", "patience",
                   "min_segments", "table_points")
         _in_range(self, "val_fraction", 0.0, 0.5)
         if self.min_segments < 4:
             raise ConfigError(f"mvr.min_segments must be >= 4 (pairs and a validation split), got {self.min_segments}")
+
+
+def _device_check(obj: Any, section: str) -> None:
+    if not (obj.device in ("auto", "cpu", "cuda") or obj.device.startswith("cuda:")):
+        raise ConfigError(f"{section}.device must be auto, cpu, cuda or cuda:N; got {obj.device!r}")
 
 
 def _state_model_checks(obj: Any, min_name: str) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from harness.runs import RunDir, RunDirError, latest_checkpoint, read_json
+from harness.runs import RunDir, RunDirError, base_variant, latest_checkpoint, read_json
 
 
 def _status(run: RunDir) -> tuple[str, int, int]:
@@ -22,12 +22,15 @@ def show_one(path: Path) -> str:
     cfg = read_json(run.config_path)
     meta = read_json(path / "meta.json") if (path / "meta.json").is_file() else {}
     status, done, total = _status(run)
+    agent = f"{cfg['agent']['name']} ({cfg['agent']['backend']})"
+    if (cfg["method"], base_variant(cfg.get("variant"))) == ("roboclip", "original"):
+        agent = "ppo (sb3)"  # RoboCLIP's original variant trains PPO whatever agent.name says
     lines = [
         f"run        {path}",
         f"task       {cfg['suite']}/{cfg['task']}",
         f"method     {cfg['method']}{' / ' + cfg['variant'] if cfg.get('variant') else ''}"
         f"{'  backbone ' + cfg['vlm']['backbone'] if cfg.get('vlm', {}).get('backbone') else ''}",
-        f"agent      {cfg['agent']['name']} ({cfg['agent']['backend']})   seed {cfg['seed']}   budget {cfg['budget']}",
+        f"agent      {agent}   seed {cfg['seed']}   budget {cfg['budget']}",
         f"status     {status}",
         f"progress   {done:,} / {total:,} steps ({100.0 * done / max(total, 1):.1f}%)",
     ]

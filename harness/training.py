@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import random
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -343,8 +344,11 @@ class TrainingSession:
         if self.cfg.log.progress:
             from tqdm import tqdm
 
+            # a log file (CI, nohup, a cluster job) gets a line every 30 s instead of a redraw every second
+            interval = 1.0 if sys.stderr.isatty() else 30.0
             self._bar = tqdm(total=total, initial=self.steps, unit="step", dynamic_ncols=True, file=sys.stderr,
-                             desc=f"{self.task.key} {self.cfg.method} s{self.cfg.seed}", mininterval=1.0)
+                             desc=f"{self.task.key} {self.cfg.method} s{self.cfg.seed}", mininterval=interval,
+                             maxinterval=max(10.0, interval))
         try:
             if remaining > 0:
                 self.agent.learn(total_timesteps=remaining, callback=HarnessCallback(self),
@@ -393,8 +397,18 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
             log(f"[skip] {run.path} is complete ({summary.get('steps')} steps); --force reruns it")
             return RunResult(run.path, "skipped", int(summary.get("steps", 0)), summary.get("final", {}))
         clean_stale_tmp(run)
+    created = not run.path.exists()
     run.create(cfg, task.env_version)
-    session = TrainingSession(cfg, task, run)
+    try:
+        session = TrainingSession(cfg, task, run)
+    except BaseException:
+        if created:  # a setup failure (missing weights, no GL) leaves no half-made run dir to trip the rerun
+            shutil.rmtree(run.path, ignore_errors=True)
+            root, parent = Path(cfg.out).resolve(), run.path.resolve().parent
+            while parent != root and root in parent.parents and not any(parent.iterdir()):
+                parent.rmdir()
+                parent = parent.parent
+        raise
     ckpt = latest_checkpoint(run)
     status = "complete"
     if ckpt is not None:

@@ -68,3 +68,33 @@ def test_help_documents_every_run_option(capsys):
     for opt in ("--method", "--suite", "--task", "--seed", "--steps", "--budget", "--agent", "--set", "--out",
                 "--force", "--variant", "--backbone", "--config"):
         assert opt in out
+
+
+@pytest.mark.parametrize("method, variant, agent_line", [
+    ("roboclip", "original", "agent      ppo (sb3)"),
+    ("roboclip", "original+roboclip.ppo_n_steps=64", "agent      ppo (sb3)"),
+    ("task-only", None, "agent      tqc (sbx)"),
+])
+def test_show_names_the_algorithm_the_run_trains(tmp_path, method, variant, agent_line):
+    from harness.config import resolve_config
+    from harness.runs import RunDir
+    from harness.show import show_one
+
+    cfg = resolve_config({"method": method, "variant": variant, "task": "push", "steps": 1000,
+                          "out": str(tmp_path)})
+    run = RunDir(tmp_path / "run")
+    run.create(cfg, "test-env")
+    text = show_one(run.path)
+    assert agent_line in text, text
+    assert "incomplete (no checkpoint yet)" in text and "0 / 1," in text
+
+
+def test_missing_weights_exit_2_and_leave_no_run_dir_behind(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("MVR_HARNESS_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("MVR_HARNESS_VICLIP_B", raising=False)
+    out = tmp_path / "runs"
+    rc, _, err = run_cli(capsys, "run", "--method", "mvr", "--backbone", "viclip-b", "--task", "push",
+                         "--steps", "1000", "--out", str(out))
+    assert rc == 2 and "harness weights fetch viclip-b" in err, err
+    # the rerun with weights (a different vlm config) must not be refused by a stub directory
+    assert not (out / "cw10" / "push" / "mvr").exists(), list(out.rglob("*"))

@@ -70,6 +70,8 @@ def test_overrides_parse_to_the_field_types():
         ({"steps": "-5"}, "steps must be a positive number of environment steps, got -5"),
         ({"agent.train_every": "12"}, "agent.train_every (12) must be a multiple of env.n_envs (8)"),
         ({"vlm.device": "tpu"}, "vlm.device must be auto, cpu, cuda or cuda:N; got 'tpu'"),
+        ({"mvr.device": "gpu"}, "mvr.device must be auto, cpu, cuda or cuda:N; got 'gpu'"),
+        ({"mvr.segments_per_batch": "1"}, "mvr.segments_per_batch must be 0 (independent pairs) or >= 2, got 1"),
         ({"budget": "huge"}, "budget='huge' is not valid; choose one of: paper, smoke, custom"),
         ({"agent.top_quantiles_to_drop_per_net": "50"}, "must be in [0, agent.n_quantiles=50)"),
     ],

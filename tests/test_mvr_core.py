@@ -153,3 +153,68 @@ def test_state_tree_round_trip(tmp_path):
     np.testing.assert_array_equal(back["a"], tree["a"])
     np.testing.assert_array_equal(back["b"]["d"][0], np.ones((2, 2)))
     assert back["b"]["c"] == 1.5 and back["b"]["d"][1:] == ["x", None] and back["e"] is True
+
+
+def test_segment_minibatch_pairs_are_all_unordered_pairs_of_distinct_segments():
+    from methods.mvr.trainer import segment_batch_pairs
+
+    rng = np.random.default_rng(0)
+    i, j = segment_batch_pairs(100, 24, rng)
+    chosen = np.unique(np.concatenate([i, j]))
+    assert len(chosen) == 24 and len(i) == 24 * 23 // 2
+    assert np.all(i != j)
+    assert len({(min(a, b), max(a, b)) for a, b in zip(i, j, strict=True)}) == len(i)  # each pair once
+    i, j = segment_batch_pairs(5, 24, rng)  # fewer segments than asked: all of them
+    assert sorted(np.unique(np.concatenate([i, j]))) == [0, 1, 2, 3, 4] and len(i) == 10
+
+
+def test_fit_settings_follow_the_config_and_cpu_fits_run_on_one_thread(monkeypatch):
+    from harness.config import resolve_config
+    from methods.mvr.trainer import FitSettings, fit
+
+    cfg = resolve_config({"method": "mvr", "mvr.segments_per_batch": "6", "mvr.max_epochs": "2",
+                          "mvr.pairs_per_epoch": "512", "mvr.lr": "1e-3"}, paper_budget=1000)
+    s = FitSettings.from_config(cfg.mvr, device="cpu", use_reg=False)
+    assert (s.segments_per_batch, s.max_epochs, s.pairs_per_epoch, s.lr, s.use_reg) == (6, 2, 512, 1e-3, False)
+    rng = np.random.default_rng(0)
+    data = SegmentDataset(50)
+    data.add(rng.normal(size=(40, 4, 3)).astype(np.float32), np.zeros(40, int),
+             rng.normal(size=(40, 8)).astype(np.float32), rng.normal(size=40).astype(np.float32), np.arange(40))
+    model = RelevanceModel(3, hidden=16, embed_dim=8)
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
+    threads: list[int] = []
+    step = opt.step
+
+    def counting_step(*a, **k):
+        threads.append(torch.get_num_threads())
+        return step(*a, **k)
+
+    monkeypatch.setattr(opt, "step", counting_step)
+    before = torch.get_num_threads()
+    out = fit(model, opt, data, s, rng)
+    assert set(threads) == {1} and torch.get_num_threads() == before
+    assert len(threads) == out["epochs"] * (512 // 256)  # steps per epoch = pairs_per_epoch / batch_pairs
+
+
+@pytest.mark.parametrize("n_train, segments_per_batch, expected", [
+    (6, 24, 1),      # 15 distinct pairs, all in one step
+    (100, 24, 18),   # 4950 distinct pairs / 276 per step
+    (1000, 24, 50),  # 12,800 / 256: the paper-size epoch
+    (10, 0, 1),      # independent pairs: 45 distinct < 256 per step
+    (1000, 0, 50),
+])
+def test_an_epoch_is_at_most_one_pass_over_the_distinct_pairs(n_train, segments_per_batch, expected):
+    from methods.mvr.trainer import FitSettings, steps_per_epoch
+
+    assert steps_per_epoch(n_train, FitSettings(segments_per_batch=segments_per_batch)) == expected
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="checks the message on a machine without CUDA")
+def test_asking_for_cuda_without_it_names_the_key(capsys, tmp_path):
+    from harness.cli import main
+
+    rc = main(["run", "--method", "mvr", "--backbone", "synthetic", "--task", "push", "--steps", "1000",
+               "--set", "mvr.device=cuda", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "mvr.device='cuda'" in err and "CUDA is not available" in err, err
+    assert not any(tmp_path.iterdir())  # no stub run directory left behind

@@ -9,6 +9,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from harness.backbones.base import select_device
+from harness.config import ConfigError
 from methods.base import Episode, RewardMethod, Segment, UpdateReport
 from methods.mvr.data import ReferenceSet, SegmentDataset
 from methods.mvr.relevance import NumpyRelevance, RelevanceModel
@@ -86,13 +88,14 @@ class MVR(RewardMethod):
         self.views = self._views(m.views, task)
         self.rng = np.random.default_rng([cfg.seed, 0x4D5652])
         torch.manual_seed(cfg.seed)
-        self.model = RelevanceModel(task.obs_dim, m.hidden, m.embed_dim, attention=self.spec.attention)
+        try:
+            self.device = select_device(m.device)
+        except RuntimeError as err:
+            raise ConfigError(f"mvr.device={m.device!r}: {err}") from None
+        self.model = RelevanceModel(task.obs_dim, m.hidden, m.embed_dim, attention=self.spec.attention).to(self.device)
         self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=m.lr, weight_decay=m.weight_decay)
-        self.settings = FitSettings(
-            lr=m.lr, weight_decay=m.weight_decay, batch_pairs=m.batch_pairs, pairs_per_epoch=m.pairs_per_epoch,
-            max_epochs=m.max_epochs, patience=m.patience, val_fraction=m.val_fraction, score_scale=m.score_scale,
-            use_reg=self.spec.use_reg, objective=self.spec.objective, states_per_segment=m.states_per_segment,
-        )
+        self.settings = FitSettings.from_config(m, use_reg=self.spec.use_reg, objective=self.spec.objective,
+                                                device=str(self.device))
         self.dataset = SegmentDataset(m.dataset_size)
         self.reference = ReferenceSet(m.reference_k)
         self.f: NumpyRelevance | None = None

@@ -1,14 +1,22 @@
-"""Fitting the relevance model on D: pairs of segments (any views), L_rel = L_matching + L_reg, early stopping."""
+"""Fitting the relevance model on D: pairs of segments (any views), L_rel = L_matching + L_reg, early stopping.
+
+A gradient step draws ``segments_per_batch`` segments and uses all their pairs, so each segment's 64 states
+pass through the MLP once per step rather than once per pair it is in (about 20x fewer state evaluations
+than 256 independent pairs once D is large); ``segments_per_batch=0`` samples independent pairs instead.
+CPU fits run torch on one thread (ops this small lose more to thread synchronisation than they gain).
+"""
 
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 import torch
 
+from harness.backbones.base import select_device
+from methods.common import one_torch_thread
 from methods.mvr.data import SegmentDataset
 from methods.mvr.relevance import RelevanceModel, direct_loss, matching_loss, regularisation_loss
 
@@ -20,6 +28,7 @@ class FitSettings:
     lr: float = 5e-4
     weight_decay: float = 1e-3
     batch_pairs: int = 256
+    segments_per_batch: int = 24
     pairs_per_epoch: int = 12_800
     max_epochs: int = 50
     patience: int = 5
@@ -28,6 +37,13 @@ class FitSettings:
     use_reg: bool = True
     objective: str = "matching"  # or "direct"
     states_per_segment: int = 0  # 0: all T states of a segment enter its mean (the paper); else a random subset
+    device: str = "cpu"
+
+    @classmethod
+    def from_config(cls, section: Any, **overrides: Any) -> FitSettings:
+        """The fields of an mvr config section that share a name with a setting, then ``overrides``."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{n: getattr(section, n) for n in names if hasattr(section, n)} | overrides)
 
 
 def sample_pairs(n: int, count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -35,6 +51,28 @@ def sample_pairs(n: int, count: int, rng: np.random.Generator) -> tuple[np.ndarr
     i = rng.integers(0, n, size=count)
     j = (i + rng.integers(1, n, size=count)) % n
     return i, j
+
+
+def segment_batch_pairs(n: int, size: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """All unordered pairs (i < j) of ``min(size, n)`` distinct segments drawn from 0..n-1.
+
+    Both losses are symmetric in (i, j), so unordered pairs cover every comparison once.
+    """
+    chosen = rng.choice(n, size=min(size, n), replace=False)
+    a, b = np.triu_indices(len(chosen), k=1)
+    return chosen[a], chosen[b]
+
+
+def steps_per_epoch(n_train: int, s: FitSettings) -> int:
+    """Gradient steps in an epoch: pairs_per_epoch / batch_pairs, but no more than one pass over the distinct pairs.
+
+    Without the cap a small D (the first updates of a run, humanoid episodes that fall before 64 steps) would
+    repeat each of its few pairs dozens of times per epoch: 50 epochs x 50 steps on 8 segments.
+    """
+    distinct = n_train * (n_train - 1) // 2
+    b = min(s.segments_per_batch, n_train)
+    per_step = b * (b - 1) // 2 if s.segments_per_batch else s.batch_pairs
+    return max(1, min(s.pairs_per_epoch // s.batch_pairs, -(-distinct // max(per_step, 1))))
 
 
 def _batch_loss(model: RelevanceModel, seg: torch.Tensor, emb: torch.Tensor, psi: torch.Tensor,
@@ -66,20 +104,29 @@ def pair_accuracy(f: np.ndarray, psi: np.ndarray, i: np.ndarray, j: np.ndarray) 
 
 def fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentDataset, s: FitSettings,
         rng: np.random.Generator) -> dict[str, Any]:
-    """Train on D's training split with early stopping on the validation loss; keep the best weights."""
+    """Train on D's training split with early stopping on the validation loss; keep the best weights.
+
+    ``model`` (and so the optimiser's state) must already be on ``s.device``.
+    """
+    device = select_device(s.device)
+    if device.type != "cpu":
+        return _fit(model, optimizer, data, s, rng, device)
+    with one_torch_thread():
+        return _fit(model, optimizer, data, s, rng, device)
+
+
+def _fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentDataset, s: FitSettings,
+         rng: np.random.Generator, device: torch.device) -> dict[str, Any]:
     assert data.states is not None and data.embeddings is not None
     train_idx, val_idx = data.split(s.val_fraction, rng)
-    seg_all = torch.from_numpy(data.states)
-    emb_all = torch.from_numpy(data.embeddings)
-    psi_all = torch.from_numpy(data.scores)
 
     def subset(idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        t = torch.from_numpy(idx)
-        seg = seg_all[t]
+        assert data.states is not None and data.embeddings is not None
+        seg = data.states[idx]
         if s.states_per_segment and s.states_per_segment < seg.shape[1]:
-            cols = torch.from_numpy(np.sort(rng.choice(seg.shape[1], s.states_per_segment, replace=False)))
-            seg = seg[:, cols]
-        return seg, emb_all[t], psi_all[t]
+            seg = seg[:, np.sort(rng.choice(seg.shape[1], s.states_per_segment, replace=False))]
+        return tuple(torch.from_numpy(np.ascontiguousarray(x)).to(device)  # type: ignore[return-value]
+                     for x in (seg, data.embeddings[idx], data.scores[idx]))
 
     seg_tr, emb_tr, psi_tr = subset(train_idx)
     val = subset(val_idx) if len(val_idx) >= 2 else None
@@ -91,9 +138,12 @@ def fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentDa
     last_terms: dict[str, float] = {}
     for epoch in range(1, s.max_epochs + 1):
         model.train()
-        n_batches = max(1, s.pairs_per_epoch // s.batch_pairs)
+        n_batches = steps_per_epoch(len(train_idx), s)
         for _ in range(n_batches):
-            i, j = sample_pairs(len(train_idx), s.batch_pairs, rng)
+            if s.segments_per_batch:
+                i, j = segment_batch_pairs(len(train_idx), s.segments_per_batch, rng)
+            else:
+                i, j = sample_pairs(len(train_idx), s.batch_pairs, rng)
             loss, last_terms = _batch_loss(model, seg_tr, emb_tr, psi_tr, i, j, s)
             optimizer.zero_grad()
             loss.backward()
@@ -120,5 +170,5 @@ def fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentDa
             f_val, _ = model.segment_summary(val[0])
         out["val_loss"] = best[0]
         out["best_epoch"] = best[2]
-        out["val_pair_accuracy"] = pair_accuracy(f_val.numpy(), val[2].numpy(), *val_pairs)  # type: ignore[misc]
+        out["val_pair_accuracy"] = pair_accuracy(f_val.cpu().numpy(), val[2].cpu().numpy(), *val_pairs)  # type: ignore[misc]
     return out
