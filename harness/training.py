@@ -245,9 +245,13 @@ class TrainingSession:
 
     def finish(self) -> None:
         step = self.steps
+        # the final step is a boundary too: a method update due now runs (and is checkpointed), as an extended
+        # run resuming from this checkpoint skips its first boundary
+        self.at_rollout_boundary()
         if self.last_eval_step < step:
             self.run_eval(step)
-        self.checkpoint(step)
+        if self.last_ckpt_step < step:
+            self.checkpoint(step)
         rows = self.run.read_eval()
         final = rows[-1] if rows else {}
         atomic_write_json(self.run.summary_path, {

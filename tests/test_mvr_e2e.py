@@ -31,6 +31,7 @@ def test_mvr_run_updates_relabels_and_writes_diagnostics(tmp_path, suite, task, 
     run = RunDir(result.path)
     updates = [u for u in run.read_updates() if u.get("updates")]
     assert len(updates) >= 2, run.read_updates()
+    assert run.read_updates()[-1]["step"] == steps  # the update due at the final step runs too
     assert all(u["relabeled"] > 0 for u in updates)
     assert updates[-1]["reference_size"] >= 1 and updates[-1]["dataset_size"] >= cfg.mvr.min_segments
     for key in ("train_matching", "train_reg", "val_pair_accuracy", "fresh_abs_r_vlm", "corr_f_return"):
