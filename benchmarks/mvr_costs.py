@@ -3,6 +3,7 @@
     python benchmarks/mvr_costs.py micro                       # reward per step, relabel 1e6 (seconds)
     python benchmarks/mvr_costs.py run --steps 30000 --task window-close   # MVR (synthetic) vs task-only
     python benchmarks/mvr_costs.py run --steps 30000 --side-by-side        # both arms at once, a core each
+    python benchmarks/mvr_costs.py fit                                     # s/epoch of a fit at |D| = 50..5000
 
 The synthetic backbone scores segments from states, so the run comparison excludes the VLM's own cost
 (rendering + ViCLIP encoding; see the backbone benchmark for clips/s), as the issue asks.
@@ -61,6 +62,31 @@ def micro(obs_dim: int) -> None:
     t_relabel = time.perf_counter() - t
     print(f"obs_dim {obs_dim}: table build {1e3 * t_table:.1f} ms (4097 points x {len(ref)} reference states); "
           f"reward for 8 states {1e6 * per_call:.0f} us per env step; relabel {count:,} transitions {t_relabel:.2f} s")
+
+
+def fit_epochs(sizes: list[int], obs_dim: int) -> None:
+    """Seconds per epoch of the relevance-model fit at paper widths, segment minibatches vs independent pairs."""
+    import torch
+
+    from methods.mvr.data import SegmentDataset
+    from methods.mvr.relevance import RelevanceModel
+    from methods.mvr.trainer import FitSettings, fit, steps_per_epoch
+
+    print("| segments in D | sampling | steps/epoch | s/epoch |\n|---:|---|---:|---:|")
+    for n in sizes:
+        rng = np.random.default_rng(0)
+        data = SegmentDataset(max(n, 1))
+        data.add(rng.normal(size=(n, 64, obs_dim)).astype(np.float32), np.zeros(n, int),
+                 rng.normal(size=(n, 768)).astype(np.float32), rng.normal(size=n).astype(np.float32), np.arange(n))
+        for spb, label in ((24, "all pairs of 24 segments"), (0, "256 independent pairs")):
+            torch.manual_seed(0)
+            model = RelevanceModel(obs_dim)
+            opt = torch.optim.AdamW(model.parameters(), lr=5e-4, weight_decay=1e-3)
+            s = FitSettings(segments_per_batch=spb, max_epochs=1, device="cpu")
+            t = time.perf_counter()
+            fit(model, opt, data, s, rng)
+            steps = steps_per_epoch(len(data.split(s.val_fraction, np.random.default_rng(0))[0]), s)
+            print(f"| {n} | {label} | {steps} | {time.perf_counter() - t:.2f} |", flush=True)
 
 
 def one_arm(method: str, task: str, steps: int, update_every: int) -> dict[str, Any]:
@@ -124,6 +150,9 @@ def main() -> int:
     sub = p.add_subparsers(dest="what", required=True)
     m = sub.add_parser("micro")
     m.add_argument("--obs-dims", type=int, nargs="+", default=[39, 77])
+    fe = sub.add_parser("fit", help="seconds per epoch of one relevance-model fit")
+    fe.add_argument("--sizes", type=int, nargs="+", default=[50, 500, 5000])
+    fe.add_argument("--obs-dim", type=int, default=39)
     r = sub.add_parser("run")
     r.add_argument("--task", default="window-close")
     r.add_argument("--steps", type=int, default=30_000)
@@ -138,6 +167,8 @@ def main() -> int:
     if a.what == "micro":
         for d in a.obs_dims:
             micro(d)
+    elif a.what == "fit":
+        fit_epochs(a.sizes, a.obs_dim)
     elif a.what == "arm":
         print(json.dumps(one_arm(a.method, a.task, a.steps, a.update_every)))
     else:
