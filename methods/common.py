@@ -8,6 +8,7 @@ signal exists only for filmed states; as the MVR paper did for VLM-RM, a state m
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -32,6 +33,12 @@ def one_torch_thread() -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(before)
+
+
+def settings_from(cls: Any, section: Any, **overrides: Any) -> Any:
+    """A settings dataclass filled from the config section's same-named fields, then ``overrides``."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    return cls(**{n: getattr(section, n) for n in names if hasattr(section, n)} | overrides)
 
 
 def single_view(task: Any, configured: str) -> str:
@@ -104,8 +111,7 @@ class RegressionFit:
 
     @classmethod
     def of(cls, section: Any) -> RegressionFit:
-        return cls(section.lr, section.weight_decay, section.batch_size, section.max_epochs, section.patience,
-                   section.val_fraction)
+        return settings_from(cls, section)
 
 
 class RegressionData:

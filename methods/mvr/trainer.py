@@ -9,14 +9,14 @@ CPU fits run torch on one thread (ops this small lose more to thread synchronisa
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import torch
 
 from harness.backbones.base import select_device
-from methods.common import one_torch_thread
+from methods.common import one_torch_thread, settings_from
 from methods.mvr.data import SegmentDataset
 from methods.mvr.relevance import RelevanceModel, direct_loss, matching_loss, regularisation_loss
 
@@ -42,8 +42,7 @@ class FitSettings:
     @classmethod
     def from_config(cls, section: Any, **overrides: Any) -> FitSettings:
         """The fields of an mvr config section that share a name with a setting, then ``overrides``."""
-        names = {f.name for f in fields(cls)}
-        return cls(**{n: getattr(section, n) for n in names if hasattr(section, n)} | overrides)
+        return settings_from(cls, section, **overrides)  # type: ignore[no-any-return]
 
 
 def sample_pairs(n: int, count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
