@@ -20,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-# Importing tasks first selects the GL backend (harness.gl) before mujoco loads.
+# Importing tasks first selects the GL backend (core.gl) before mujoco loads.
 from tasks.humanoid.catalog import TASK_NAMES  # noqa: E402
 from tasks.humanoid.env import H1Env  # noqa: E402
 

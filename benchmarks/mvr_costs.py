@@ -31,6 +31,7 @@ def micro(obs_dim: int) -> None:
     from gymnasium import spaces
 
     from harness.agents import ShapedReplayBuffer
+    from harness.shaping import shaped_reward
     from methods.mvr.relevance import NumpyRelevance, RelevanceModel
     from methods.mvr.reward import TabulatedReward
 
@@ -58,7 +59,7 @@ def micro(obs_dim: int) -> None:
     buf.task_rewards[:] = rng.normal(size=buf.task_rewards.shape).astype(np.float32)
     buf.full = True
     t = time.perf_counter()
-    count = buf.relabel(reward, 0.1)
+    count = buf.relabel(lambda obs, r_task, bonus: shaped_reward(r_task, reward(obs), 0.1, 1.0, bonus))
     t_relabel = time.perf_counter() - t
     print(f"obs_dim {obs_dim}: table build {1e3 * t_table:.1f} ms (4097 points x {len(ref)} reference states); "
           f"reward for 8 states {1e6 * per_call:.0f} us per env step; relabel {count:,} transitions {t_relabel:.2f} s")

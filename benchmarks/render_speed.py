@@ -24,8 +24,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import harness  # noqa: E402,F401  (GL backend before mujoco)
-from harness.rendering import CameraRig, SceneRenderer, azimuth_views, capture_state  # noqa: E402
+import core  # noqa: E402,F401  (GL backend before mujoco)
+from core.rendering import CameraRig, SceneRenderer, azimuth_views, capture_state  # noqa: E402
 from harness.segments import render_segments  # noqa: E402
 
 

@@ -1,7 +1,5 @@
 """mvr-harness: train and evaluate RL agents with VLM rewards on MetaWorld CW10 and humanoid tasks."""
 
-from harness.gl import configure_gl
-
-configure_gl()
+import core  # noqa: F401  (GL backend before mujoco)
 
 __version__ = "0.1.0"

@@ -16,29 +16,27 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 
+from core.registry import Registry
 from harness.config import AgentConfig, RunConfig
-from harness.registry import Registry
+from methods.base import AgentSpec, BatchReward, RelaySpec
 
 AGENTS: Registry[str] = Registry("agent")
 AGENTS.register("tqc", "tqc", "Truncated Quantile Critics (the paper's agent): SBX/JAX, or sb3-contrib")
 AGENTS.register("sac", "sac", "Soft Actor-Critic (algorithms ablation): SBX/JAX, or SB3")
-AGENTS.register("ppo", "ppo", "PPO (SB3): trained by roboclip/original only, as the RoboCLIP repository ran it")
+AGENTS.register("ppo", "ppo", "PPO (SB3): only for a method variant whose registration asks for it (AgentSpec)")
 
 RELABEL_CHUNK = 1 << 16
 
 
-BatchReward = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
-"""``(obs, next_obs, r_task, success) -> reward`` of a sampled batch (float32[B] each; FuRL's sample-time reward)."""
-
-
 class ShapedReplayBuffer(ReplayBuffer):
-    """SB3 replay buffer that stores r_task (from ``info["r_task"]``) beside the shaped reward.
+    """SB3 replay buffer that stores r_task and the end-of-episode bonus beside the shaped reward.
 
-    Also stored per transition: ``bonus`` (``info["r_bonus"]``, a method's end-of-episode reward such as
-    RoboCLIP's, kept through relabels) and ``successes`` (``info["success"]``). ``batch_reward``, when
-    set, replaces the stored reward of every sampled batch. Observations are stored as float32 (what the
-    networks consume anyway), halving memory; sampling uses the buffer's own seeded generator so
-    checkpoints capture it.
+    The callback hands the step's parts over with `stage_parts` before SB3 stores the transition; without
+    them (task-only) the stored reward is r_task. Also stored per transition: ``successes``
+    (``info["success"]``). `relabel` recomputes every stored reward with `harness.shaping.shaped_reward`
+    from the parts. ``batch_reward``, when set, replaces the stored reward of every sampled batch.
+    Observations are stored as float32 (what the networks consume anyway), halving memory; sampling uses
+    the buffer's own seeded generator so checkpoints capture it.
     """
 
     def __init__(self, buffer_size: int, observation_space: spaces.Space, action_space: spaces.Space,
@@ -55,13 +53,24 @@ class ShapedReplayBuffer(ReplayBuffer):
         self.successes = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
         self.batch_reward: BatchReward | None = None
         self.rng = np.random.default_rng(seed)
+        self._staged: tuple[np.ndarray, np.ndarray | None] | None = None
+
+    def stage_parts(self, task_rewards: np.ndarray, bonus: np.ndarray | None) -> None:
+        """The r_task and bonus (None: zeros) of the transitions SB3 stores next, float32[n_envs] each."""
+        self._staged = (np.array(task_rewards, np.float32), None if bonus is None else np.array(bonus, np.float32))
 
     def add(self, obs: np.ndarray, next_obs: np.ndarray, action: np.ndarray, reward: np.ndarray,
             done: np.ndarray, infos: list[dict[str, Any]]) -> None:
         pos = self.pos
         super().add(obs, next_obs, action, reward, done, infos)
-        self.task_rewards[pos] = [info.get("r_task", r) for info, r in zip(infos, np.asarray(reward), strict=True)]
-        self.bonus[pos] = [info.get("r_bonus", 0.0) for info in infos]
+        if self._staged is None:
+            self.task_rewards[pos] = reward
+            self.bonus[pos] = 0.0
+        else:
+            task, bonus = self._staged
+            self.task_rewards[pos] = task
+            self.bonus[pos] = 0.0 if bonus is None else bonus
+            self._staged = None
         self.successes[pos] = [info.get("success", 0.0) for info in infos]
 
     def sample(self, batch_size: int, env: Any = None) -> Any:
@@ -113,8 +122,11 @@ class ShapedReplayBuffer(ReplayBuffer):
         """Transitions currently held (all envs)."""
         return (self.buffer_size if self.full else self.pos) * self.n_envs
 
-    def relabel(self, r_vlm: Callable[[np.ndarray], np.ndarray], weight: float, task_scale: float = 1.0) -> int:
-        """rewards = task_scale * r_task + weight * r_vlm(obs) + bonus for every stored transition; returns how many."""
+    def relabel(self, reward: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]) -> int:
+        """rewards = reward(obs, r_task, bonus) for every stored transition, in chunks; returns how many.
+
+        ``reward`` is eq. (8) with the method's current r_VLM (`harness.shaping.Shaping.relabel_reward`).
+        """
         rows = self.buffer_size if self.full else self.pos
         obs = self.observations[:rows].reshape(rows * self.n_envs, -1)
         flat_task = self.task_rewards[:rows].reshape(-1)
@@ -122,8 +134,7 @@ class ShapedReplayBuffer(ReplayBuffer):
         out = self.rewards[:rows].reshape(-1)  # a view: writes land in the buffer
         for lo in range(0, len(obs), RELABEL_CHUNK):
             hi = min(lo + RELABEL_CHUNK, len(obs))
-            out[lo:hi] = (task_scale * flat_task[lo:hi] + weight * np.asarray(r_vlm(obs[lo:hi]), dtype=np.float32)
-                          + flat_bonus[lo:hi])
+            out[lo:hi] = reward(obs[lo:hi], flat_task[lo:hi], flat_bonus[lo:hi])
         return rows * self.n_envs
 
     # --- checkpointing: plain arrays, no pickle ---------------------------------------------------
@@ -175,25 +186,6 @@ class ReplayBufferView:
         return getattr(self.base, name)
 
 
-ActionHook = Callable[[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
-"""``(last_obs, actions, buffer_actions) -> (actions, buffer_actions)``: replaces an off-policy agent's choice."""
-
-
-def set_action_hook(agent: Any, hook: ActionHook) -> None:
-    """Route an off-policy agent's exploration actions through ``hook`` (FuRL's relay agent acts for some envs).
-
-    SB3's ``collect_rollouts`` asks ``_sample_action`` for every vector-env step; an instance attribute wraps it.
-    """
-    original = agent._sample_action
-
-    def _sample_action(learning_starts: int, action_noise: Any = None,
-                       n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
-        actions, buffer_actions = original(learning_starts, action_noise, n_envs)
-        return hook(np.asarray(agent._last_obs), actions, buffer_actions)
-
-    agent._sample_action = _sample_action
-
-
 def linear_schedule(start: float, end: float) -> Callable[[float], float]:
     """SB3 schedule of progress_remaining (1 -> 0): start -> end linearly."""
 
@@ -207,40 +199,40 @@ def _ent_coef(value: str) -> str | float:
     return value if value.startswith("auto") else float(value)
 
 
-def ppo_settings(cfg: RunConfig) -> dict[str, Any]:
-    """PPO's constructor arguments from the ``roboclip`` section (PPO exists for roboclip/original only)."""
-    r = cfg.roboclip
-    return {"n_steps": r.ppo_n_steps, "batch_size": r.ppo_batch_size or r.ppo_n_steps * cfg.env.n_envs,
-            "n_epochs": r.ppo_n_epochs, "ent_coef": r.ppo_ent_coef, "learning_rate": r.ppo_learning_rate,
-            "policy_kwargs": {"net_arch": list(r.ppo_net_arch)}}
+def agent_spec(cfg: RunConfig) -> AgentSpec | None:
+    """The agent the run's method variant asks for instead of ``agent.name`` (its registration's rule), or None."""
+    return cfg.method_info.agent_spec(cfg.variant, cfg.method_config, cfg.env.n_envs)
 
 
 def agent_kind(cfg: RunConfig) -> str:
-    """The algorithm a run trains: ``agent.name``, except RoboCLIP's original variant, which trains PPO."""
-    from harness.runs import base_variant  # sweep labels (``original+agent.gamma=0.9``) name the same variant
-
-    return "ppo" if (cfg.method, base_variant(cfg.variant)) == ("roboclip", "original") else cfg.agent.name
+    """The algorithm a run trains: ``agent.name``, unless the method's variant asks for another (`agent_spec`)."""
+    spec = agent_spec(cfg)
+    return cfg.agent.name if spec is None else spec.kind
 
 
 def rollout_transitions(cfg: RunConfig) -> int:
     """Transitions (all envs) an agent collects between training phases: runs are whole multiples of it."""
-    if agent_kind(cfg) == "ppo":
-        return cfg.roboclip.ppo_n_steps * cfg.env.n_envs
+    spec = agent_spec(cfg)
+    if spec is not None and spec.rollout_transitions:
+        return spec.rollout_transitions
     return cfg.agent.train_every
 
 
 def build_agent(cfg: AgentConfig, env: Any, seed: int, total_steps: int, n_envs: int, verbose: int = 0,
-                ppo: dict[str, Any] | None = None) -> Any:
+                spec: AgentSpec | None = None) -> Any:
     """An SBX or SB3 TQC/SAC on ``env`` with the paper's hyperparameters and a ShapedReplayBuffer.
 
-    With ``ppo`` (`ppo_settings`, for roboclip/original) it builds SB3's PPO instead, the RoboCLIP repository's
-    agent: on-policy, no replay buffer; of the agent section only ``gamma`` applies.
+    With a ``spec`` asking for ``ppo`` (a method variant's `AgentSpec`) it builds SB3's PPO with the spec's
+    options instead: on-policy, no replay buffer; of the agent section only ``gamma`` applies.
     """
     AGENTS.get(cfg.name)
-    if ppo is not None:
+    if spec is not None:
+        AGENTS.get(spec.kind)
+        if spec.kind != "ppo":
+            raise ValueError(f"an AgentSpec may ask for ppo only (tqc/sac come from agent.name), got {spec.kind!r}")
         from stable_baselines3 import PPO
 
-        return PPO("MlpPolicy", env, gamma=cfg.gamma, seed=seed, verbose=verbose, device="cpu", **ppo)
+        return PPO("MlpPolicy", env, gamma=cfg.gamma, seed=seed, verbose=verbose, device="cpu", **spec.options)
     kwargs: dict[str, Any] = dict(
         learning_rate=linear_schedule(cfg.learning_rate_start, cfg.learning_rate_end),
         buffer_size=cfg.buffer_size,
@@ -370,3 +362,113 @@ def policy_key_snapshot(model: Any) -> dict[str, np.ndarray] | None:
     if not _is_sbx(model):
         return None
     return {"policy.key": np.asarray(model.policy.key), "policy.noise_key": np.asarray(model.policy.noise_key)}
+
+
+# --- the agent's loop state: the only place the runtime reads or writes SB3's private attributes ---------
+
+
+def last_obs(agent: Any) -> np.ndarray:
+    """The observations the agent acts on next (SB3's ``_last_obs``), float32[n_envs, obs_dim]."""
+    return np.asarray(agent._last_obs, dtype=np.float32)
+
+
+def loop_state(agent: Any) -> dict[str, Any]:
+    """Counters and episode statistics of the agent's training loop, JSON-ready (for a checkpoint)."""
+    return {
+        "n_updates": int(agent._n_updates),
+        "episode_num": int(agent._episode_num),
+        "action_space_rng": agent.action_space.np_random.bit_generator.state,
+        "last_episode_starts": np.asarray(agent._last_episode_starts).tolist(),
+        "ep_info_buffer": list(agent.ep_info_buffer or []),
+        "ep_success_buffer": [float(x) for x in (agent.ep_success_buffer or [])],
+    }
+
+
+def set_loop_state(agent: Any, state: dict[str, Any], step: int, obs: np.ndarray) -> None:
+    """Inverse of `loop_state`: the loop continues at ``step`` from observations ``obs`` [n_envs, obs_dim]."""
+    from collections import deque
+
+    agent._last_obs = np.asarray(obs).astype(agent.observation_space.dtype)
+    agent._last_episode_starts = np.asarray(state["last_episode_starts"], dtype=bool)
+    agent.num_timesteps = int(step)
+    agent._n_updates = int(state["n_updates"])
+    agent._episode_num = int(state["episode_num"])
+    agent.action_space.np_random.bit_generator.state = state["action_space_rng"]
+    agent.ep_info_buffer = deque(state["ep_info_buffer"], maxlen=agent._stats_window_size)
+    agent.ep_success_buffer = deque(state["ep_success_buffer"], maxlen=agent._stats_window_size)
+
+
+# --- a second agent on the same buffer (a method's `RelaySpec`: FuRL's relay RL) ---------------------------
+
+
+class RelayAgent:
+    """The second agent a `RelaySpec` asks for: acts for the envs ``spec.acting`` names, learns from a view of
+    the main agent's buffer with ``spec.batch_reward``, at the main agent's cadence while ``spec.active()``."""
+
+    def __init__(self, main: Any, cfg: AgentConfig, spec: RelaySpec, total_steps: int, n_envs: int) -> None:
+        from dataclasses import replace
+
+        from stable_baselines3.common.logger import Logger
+
+        if not isinstance(getattr(main, "replay_buffer", None), ShapedReplayBuffer):
+            raise ValueError("a relay agent needs an off-policy main agent with the harness's replay buffer "
+                             "(agent.name tqc or sac)")
+        self.main, self.spec = main, spec
+        self.gradient_steps, self.batch_size = cfg.gradient_steps, cfg.batch_size
+        self.agent = build_agent(replace(cfg, **spec.agent_overrides), main.get_env(), spec.seed, total_steps, n_envs)
+        self.agent.set_logger(Logger(folder=None, output_formats=[]))
+        self.agent.replay_buffer = main.replay_buffer.view(spec.batch_reward, spec.seed)  # one buffer, own reward
+        self.noise_rng = np.random.default_rng([spec.seed, 0x52454C])
+        self._install_hook()
+
+    def _install_hook(self) -> None:
+        """Route the main agent's exploration actions through `_choose` (SB3 asks ``_sample_action`` every step)."""
+        main, original = self.main, self.main._sample_action
+
+        def _sample_action(learning_starts: int, action_noise: Any = None,
+                           n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
+            actions, buffer_actions = original(learning_starts, action_noise, n_envs)
+            return self._choose(np.asarray(main._last_obs), actions, buffer_actions)
+
+        main._sample_action = _sample_action
+
+    def _choose(self, obs: np.ndarray, actions: np.ndarray,
+                buffer_actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        warmup = self.main.num_timesteps < self.main.learning_starts  # random actions for everyone
+        mask = self.spec.acting(warmup)
+        if mask.any():
+            env_a, buf_a = self.act(obs)
+            actions, buffer_actions = np.array(actions, copy=True), np.array(buffer_actions, copy=True)
+            actions[mask], buffer_actions[mask] = env_a[mask], buf_a[mask]
+        return actions, buffer_actions
+
+    def act(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(env actions, buffer actions) of the relay agent for every env: its sample plus Gaussian noise."""
+        action, _ = self.agent.predict(obs, deterministic=False)
+        scaled = self.agent.policy.scale_action(action)  # to [-1, 1], where FuRL adds its noise
+        scaled = np.clip(scaled + self.noise_rng.normal(0.0, self.spec.noise, size=scaled.shape), -1.0, 1.0)
+        return self.main.policy.unscale_action(scaled).astype(np.float32), scaled.astype(np.float32)
+
+    def train(self) -> None:
+        """The main agent's cadence: its gradient steps on the shared buffer (when the spec is still active)."""
+        if not self.spec.active():
+            return
+        self.agent._current_progress_remaining = self.main._current_progress_remaining
+        self.agent.train(gradient_steps=self.gradient_steps, batch_size=self.batch_size)
+
+    @property
+    def n_updates(self) -> int:
+        return int(self.agent._n_updates)
+
+    def state(self) -> tuple[bytes, dict[str, Any]]:
+        """(agent parameters as bytes, JSON-ready counters and generator states) for a checkpoint."""
+        return agent_state_bytes(self.agent), {"n_updates": self.n_updates,
+                                               "buffer_rng": self.agent.replay_buffer.rng.bit_generator.state,
+                                               "noise_rng": self.noise_rng.bit_generator.state}
+
+    def load_state(self, blob: bytes, state: dict[str, Any], where: str = "relay agent") -> None:
+        """Inverse of `state`."""
+        load_agent_state_bytes(self.agent, blob, where)
+        self.agent._n_updates = int(state["n_updates"])
+        self.agent.replay_buffer.rng.bit_generator.state = state["buffer_rng"]
+        self.noise_rng.bit_generator.state = state["noise_rng"]

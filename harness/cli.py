@@ -9,9 +9,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from core.config import ConfigError, parse_set_args, to_dict
+from core.registry import UnknownNameError
 from harness.backbones.weights import MissingWeightsError
-from harness.config import ConfigError, iter_keys, parse_set_args, resolve_config, to_dict
-from harness.registry import UnknownNameError
+from harness.config import all_keys, resolve_config
 from harness.runs import RunDirError
 
 LIST_KINDS = ("suites", "tasks", "methods", "variants", "agents", "backbones")
@@ -118,7 +119,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
 def cmd_list(args: argparse.Namespace) -> int:
     import tasks
     from harness.agents import AGENTS
-    from methods import METHODS, VARIANTS
+    from methods import METHODS
 
     rows: list[tuple[str, str]] = []
     if args.kind == "suites":
@@ -129,7 +130,7 @@ def cmd_list(args: argparse.Namespace) -> int:
     elif args.kind == "methods":
         rows = [(e.name, e.description) for e in METHODS.entries()]
     elif args.kind == "variants":
-        rows = [(m, ", ".join(VARIANTS.get(m, ())) or "(none)") for m in METHODS.names()]
+        rows = [(i.name, ", ".join(i.variants) or "(none)") for i in METHODS.infos()]
     elif args.kind == "agents":
         rows = [(e.name, e.description) for e in AGENTS.entries()]
     elif args.kind == "backbones":
@@ -168,7 +169,7 @@ def cmd_config(args: argparse.Namespace) -> int:
         cfg = resolve_config(parse_set_args(args.sets), args.config)
         print(json.dumps(to_dict(cfg), indent=2))
         return 0
-    for key, _typ, default, doc in iter_keys():
+    for key, _typ, default, doc in all_keys():
         shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
         print(f"{key:<40} {str(shown):<12} {doc}")
     return 0

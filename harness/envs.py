@@ -14,7 +14,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from harness.rendering import capture_state
+from core.rendering import capture_state
 
 
 def _chain(env: Any) -> list[Any]:

@@ -20,11 +20,14 @@ import time
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from harness.config import RunConfig, flatten, to_dict
+
+if TYPE_CHECKING:
+    from tasks.base import TaskSpec
 
 EVAL_COLUMNS = ("step", "return_mean", "return_std", "success_rate", "episodes")
 VERSIONED_PACKAGES = (
@@ -48,27 +51,26 @@ class RunDirError(RuntimeError):
     """A run directory that cannot be used as asked (different config, corrupt checkpoint...)."""
 
 
-def run_dir(cfg: RunConfig) -> Path:
-    """The directory of a run: ``<out>/<suite>/<task>/<method>[/<variant>]/seed<k>``."""
-    parts = [cfg.suite, cfg.task, cfg.method] + ([cfg.variant] if cfg.variant else []) + [f"seed{cfg.seed}"]
-    return Path(cfg.out).joinpath(*parts)
+LABEL_SEP = "+"
+"""Joins a method's variant and a sweep label in a run's column name (``views-2+w=0.5``, ``default+agent=sac``)."""
 
 
-VARIANT_LABEL_SEP = "+"
-"""Separates a method's variant from sweep labels in a variant name (``views-2+w=0.5``, ``default+agent=sac``)."""
+def column_name(variant: str | None, label: str | None) -> str | None:
+    """The directory (and report column) name of a variant with a sweep label: ``views-2+w=0.5``, ``default+w=1``.
 
-
-def base_variant(variant: str | None) -> str | None:
-    """The method's own variant of a variant name: ``views-2+w=0.5`` -> ``views-2``, ``default+agent=sac`` -> None.
-
-    A sweep (`harness.sweep`) gives runs that differ only in a swept config value (w, the agent, the backbone)
-    their own run directory and report column by appending ``+key=value`` labels to the variant; the labels
-    only name the difference, which the config values make. Methods and variant checks see this base.
+    The variant is the method's own (methods see only it); the label only names a swept config difference
+    (w, the agent, the backbone) that the config values make, so the two runs get separate directories.
     """
-    if variant is None or VARIANT_LABEL_SEP not in variant:
+    if not label:
         return variant
-    base = variant.split(VARIANT_LABEL_SEP, 1)[0]
-    return None if base in ("", "default") else base
+    return f"{variant or 'default'}{LABEL_SEP}{label}"
+
+
+def run_dir(cfg: RunConfig) -> Path:
+    """The directory of a run: ``<out>/<suite>/<task>/<method>[/<variant>[+<label>]]/seed<k>``."""
+    column = column_name(cfg.variant, cfg.label)
+    parts = [cfg.suite, cfg.task, cfg.method] + ([column] if column else []) + [f"seed{cfg.seed}"]
+    return Path(cfg.out).joinpath(*parts)
 
 
 # --- atomic file writes ---------------------------------------------------------------------------
@@ -141,19 +143,83 @@ def git_commit() -> dict[str, Any]:
         return {"commit": None, "dirty": None}
 
 
-def run_meta(env_version: str) -> dict[str, Any]:
+META_SCHEMA = 2
+"""Version of meta.json's layout: 2 added the ``task`` and ``method`` entries reports read (issue 11)."""
+
+
+def _suite_tasks(task: TaskSpec) -> list[str]:
+    """The names of the task's suite in report-table order (just the task when its suite is not registered)."""
+    from tasks import TASKS
+
+    specs = [s for s in (TASKS.get(k) for k in TASKS.names()) if s.suite == task.suite]
+    names = [s.name for s in sorted(specs, key=lambda s: (s.order, s.name))]
+    return names if task.name in names else [*names, task.name]
+
+
+def task_meta(task: TaskSpec) -> dict[str, Any]:
+    """meta.json's ``task`` entry: every fact about the task that reports need, so reports never import tasks."""
+    return {
+        "suite": task.suite,
+        "name": task.name,
+        "key": task.key,
+        "title": task.title or task.name,
+        "domain": task.domain or task.suite,
+        "group": task.group or None,
+        "order": task.order,
+        "suite_tasks": _suite_tasks(task),
+        "metric": task.metric,
+        "max_return": task.max_return,
+        "success_bar": task.success_bar,
+        "paper_budget": task.paper_budget,
+        "episode_steps": task.episode_steps,
+        "obs_dim": task.obs_dim,
+        "action_dim": task.action_dim,
+        "env_version": task.env_version,
+        "description": task.description,
+    }
+
+
+def method_meta(method: str, variant: str | None, label: str | None) -> dict[str, Any]:
+    """meta.json's ``method`` entry: the method's report title and column order (its registration order), the
+    method's variant, the sweep label and the column (= directory) name they make."""
+    from methods import METHODS
+
+    info = METHODS.info(method)
+    return {
+        "name": method,
+        "title": info.title,
+        "order": info.order,
+        "variant": variant,
+        "label": label,
+        "column": column_name(variant, label),
+    }
+
+
+def _cpu_affinity() -> list[int] | None:
+    try:
+        return sorted(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # not on every platform
+        return None
+
+
+def run_meta(cfg: RunConfig, task: TaskSpec) -> dict[str, Any]:
+    """The provenance of one run start: commit, versions, machine, command, and the task and method entries."""
     commit = git_commit()
     return {
+        "schema": META_SCHEMA,
         "git_commit": commit["commit"],
         "git_dirty": commit["dirty"],
         "versions": package_versions(),
-        "env_version": env_version,
+        "env_version": task.env_version,
+        "task": task_meta(task),
+        "method": method_meta(cfg.method, cfg.variant, cfg.label),
         "gl_backend": os.environ.get("MUJOCO_GL"),
         "machine": {
             "hostname": socket.gethostname(),
             "platform": platform.platform(),
             "processor": platform.machine(),
             "cpus": os.cpu_count(),
+            "cpu_affinity": _cpu_affinity(),
         },
         "command": sys.argv,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -210,14 +276,18 @@ class RunDir:
                 "or --force to delete it and start over."
             )
 
-    def create(self, cfg: RunConfig, env_version: str) -> None:
+    def create(self, cfg: RunConfig, task: TaskSpec) -> None:
+        """Write ``config.json`` and ``meta.json`` (on a resume: keep the creation record, append this start)."""
         self.path.mkdir(parents=True, exist_ok=True)
         atomic_write_json(self.config_path, to_dict(cfg))
         meta_path = self.path / "meta.json"
-        meta = run_meta(env_version)
+        meta = run_meta(cfg, task)
         if meta_path.is_file():  # keep the original creation record, note the resume
             old = read_json(meta_path)
-            meta = {**old, "resumed": old.get("resumed", []) + [meta]}
+            start = {k: v for k, v in meta.items() if k not in ("schema", "task", "method")}
+            entries = {k: old.get(k, meta[k]) for k in ("task", "method")}  # a run begun before schema 2 gains them
+            meta = {**old, "schema": max(int(old.get("schema", 1)), META_SCHEMA), **entries,
+                    "resumed": old.get("resumed", []) + [start]}
         atomic_write_json(meta_path, meta)
 
     def wipe(self) -> None:

@@ -20,7 +20,7 @@ from typing import Literal
 
 import numpy as np
 
-from harness.rendering import SceneRenderer
+from core.rendering import SceneRenderer
 
 Align = Literal["center", "start"]
 DEFAULT_LENGTH = 64

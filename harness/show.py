@@ -4,7 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from harness.runs import RunDir, RunDirError, base_variant, latest_checkpoint, read_json
+from core.config import ConfigError
+from core.registry import UnknownNameError
+from harness.agents import agent_kind
+from harness.config import from_dict
+from harness.runs import RunDir, RunDirError, column_name, latest_checkpoint, read_json
 
 
 def _status(run: RunDir) -> tuple[str, int, int]:
@@ -23,12 +27,17 @@ def show_one(path: Path) -> str:
     meta = read_json(path / "meta.json") if (path / "meta.json").is_file() else {}
     status, done, total = _status(run)
     agent = f"{cfg['agent']['name']} ({cfg['agent']['backend']})"
-    if (cfg["method"], base_variant(cfg.get("variant"))) == ("roboclip", "original"):
-        agent = "ppo (sb3)"  # RoboCLIP's original variant trains PPO whatever agent.name says
+    try:
+        kind = agent_kind(from_dict(cfg))  # a method variant may train another agent than agent.name (PPO: SB3)
+    except (ConfigError, UnknownNameError):
+        kind = cfg["agent"]["name"]
+    if kind != cfg["agent"]["name"]:
+        agent = f"{kind} (sb3)"
+    column = column_name(cfg.get("variant"), cfg.get("label"))
     lines = [
         f"run        {path}",
         f"task       {cfg['suite']}/{cfg['task']}",
-        f"method     {cfg['method']}{' / ' + cfg['variant'] if cfg.get('variant') else ''}"
+        f"method     {cfg['method']}{' / ' + column if column else ''}"
         f"{'  backbone ' + cfg['vlm']['backbone'] if cfg.get('vlm', {}).get('backbone') else ''}",
         f"agent      {agent}   seed {cfg['seed']}   budget {cfg['budget']}",
         f"status     {status}",

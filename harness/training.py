@@ -1,13 +1,13 @@
 """One run: build env, method and agent; the callback that drives the method; evaluation; resume.
 
-The agent (SBX/SB3) owns the loop. `HarnessCallback` shapes each step's reward
-(r = r_task + w * r_VLM(s_t)), hands finished episodes to the method, refits and relabels between
-rollouts, evaluates and checkpoints at rollout boundaries (where a resume continues exactly).
+The agent (SBX/SB3) owns the loop. `HarnessCallback` shapes each step's reward with `harness.shaping`
+(eq. 8: r = r_task + w * r_VLM(s_t)), hands finished episodes to the method, refits and relabels between
+rollouts, evaluates and checkpoints at rollout boundaries (where a resume continues exactly). Agent-library
+internals are read and written only through `harness.agents`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import random
 import shutil
@@ -22,6 +22,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import tasks as task_registry
+from core.state_io import load_tree, save_tree
 from harness import agents as agent_lib
 from harness.config import RunConfig
 from harness.envs import SuccessReward, TrackedEnv
@@ -31,18 +32,18 @@ from harness.runs import (
     RunDir,
     RunDirError,
     atomic_write_json,
-    base_variant,
     clean_stale_tmp,
+    column_name,
     latest_checkpoint,
     read_json,
     run_dir,
 )
-from harness.state_io import load_tree, save_tree
+from harness.shaping import Shaping
 from harness.video import VideoScorer
-from methods import METHODS, Episode, RewardMethod, check_variant
+from methods import Episode, RewardMethod
 from tasks.base import TaskSpec
 
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2  # 2: agent loop state in one entry, relay agent in relay.bin
 
 
 @dataclass
@@ -57,10 +58,10 @@ class RunResult:
 
 
 def build_method(cfg: RunConfig, task: TaskSpec) -> RewardMethod:
-    """The run's reward method; it sees its own variant (sweep labels such as ``+w=0.5`` stripped)."""
-    variant = base_variant(cfg.variant)
-    check_variant(cfg.method, variant)
-    return METHODS.get(cfg.method)(dataclasses.replace(cfg, variant=variant) if variant != cfg.variant else cfg, task)
+    """The run's reward method, from its registration."""
+    info = cfg.method_info
+    info.check_variant(cfg.variant)
+    return info.cls(cfg, task)
 
 
 def make_env_fn(task: TaskSpec, seed: int, record_physics: bool, sparse: bool) -> Any:
@@ -118,23 +119,22 @@ class HarnessCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         s = self.s
-        infos = self.locals["infos"]
-        if s.method.shapes_reward:
-            rewards = self.locals["rewards"]  # the array the agent stores: shape it in place
-            r_vlm = s.method.reward(np.asarray(self.model._last_obs, dtype=np.float32))
-            for info, r in zip(infos, rewards, strict=True):
-                info["r_task"] = float(r)
-            rewards *= s.method.task_reward_scale
-            rewards += s.method.weight * r_vlm
+        infos, rewards = self.locals["infos"], self.locals["rewards"]
+        # r_VLM of s_t (the state each action was taken from), before this step's episodes reach the method
+        r_vlm = s.shaping.r_vlm(agent_lib.last_obs(self.model)) if s.shaping.uses_r_vlm else None
+        bonus: np.ndarray | None = None
         for rank, info in enumerate(infos):
             record = info.get("episode_record")
             if record is not None:
-                bonus = s.finish_episode(rank, record)
-                if bonus:  # an end-of-episode reward (RoboCLIP) on the final transition, kept through relabels
-                    rewards = self.locals["rewards"]
-                    info.setdefault("r_task", float(rewards[rank]))
-                    info["r_bonus"] = bonus
-                    rewards[rank] += bonus
+                b = s.finish_episode(rank, record)
+                if b:  # an end-of-episode reward (RoboCLIP) on the final transition, kept through relabels
+                    bonus = np.zeros(len(infos), np.float32) if bonus is None else bonus
+                    bonus[rank] = b
+        if r_vlm is not None or bonus is not None:
+            r_task = np.array(rewards, np.float32)
+            rewards[:] = s.shaping.online(r_task, r_vlm, bonus)  # the array the agent stores: shaped in place
+            if s.buffer is not None:
+                s.buffer.stage_parts(r_task, bonus)
         s.progress_tick()
         return True
 
@@ -148,7 +148,8 @@ class TrainingSession:
     def __init__(self, cfg: RunConfig, task: TaskSpec, run: RunDir) -> None:
         self.cfg, self.task, self.run = cfg, task, run
         self.method = build_method(cfg, task)
-        sparse = base_variant(cfg.variant) == "sparse"
+        self.shaping = Shaping(self.method)
+        sparse = self.method.sparse_task_reward
         if sparse and task.metric != "success":
             raise ValueError(f"variant 'sparse' needs a task with a success flag; {task.key} has none")
         record = self.method.needs_physics
@@ -161,15 +162,21 @@ class TrainingSession:
         if self.method.backbone is not None:  # built now, so missing weights fail before training starts
             model, _ = task.handles(self.env.envs[0])
             m = self.method
-            length = cfg.mvr.segment_length if m.segment_length is None else m.segment_length
-            stride = cfg.mvr.segment_stride if m.segment_stride is None else m.segment_stride
-            self.scorer = VideoScorer(cfg, task, m.backbone, model, length=length, stride=stride, run_dir=run.path,
-                                      record=cfg.render.record, options=m.backbone_options)
-        ppo = agent_lib.ppo_settings(cfg) if agent_lib.agent_kind(cfg) == "ppo" else None
-        self.agent = agent_lib.build_agent(cfg.agent, self.env, cfg.seed, cfg.steps or 0, cfg.env.n_envs, ppo=ppo)
+            self.scorer = VideoScorer(cfg, task, m.backbone, model, length=m.segment_length, stride=m.segment_stride,
+                                      run_dir=run.path, record=cfg.render.record, options=m.backbone_options)
+        self.agent = agent_lib.build_agent(cfg.agent, self.env, cfg.seed, cfg.steps or 0, cfg.env.n_envs,
+                                           spec=agent_lib.agent_spec(cfg))
         # on-policy agents (PPO) keep no replay buffer: nothing to relabel or checkpoint between rollouts
         self.buffer: agent_lib.ShapedReplayBuffer | None = getattr(self.agent, "replay_buffer", None)
-        self.method.setup(self.agent, self.scorer)
+        self.method.setup(self.scorer.backbone.encode_text if self.scorer is not None else None)
+        if self.method.batch_reward is not None:
+            if self.buffer is None:
+                raise ValueError(f"method {cfg.method!r} rewards sampled batches and needs an off-policy agent "
+                                 "(agent.name tqc or sac)")
+            self.buffer.batch_reward = self.method.batch_reward
+        relay = self.method.relay_spec()
+        self.relay = (agent_lib.RelayAgent(self.agent, cfg.agent, relay, cfg.steps or 0, cfg.env.n_envs)
+                      if relay is not None else None)
         self.policy_keys: dict[str, np.ndarray] | None = agent_lib.policy_key_snapshot(self.agent)
         self.episodes_seen = 0
         self.last_eval_step = 0
@@ -199,7 +206,9 @@ class TrainingSession:
         self.method.on_episode(ep)
         views = self.method.wants_render(ep)
         if views and self.scorer is not None:
-            self.method.on_segments(self.scorer.score_episode(ep, views))
+            segments = self.scorer.score_episode(ep, views)
+            if segments:
+                self.method.on_segments(ep, segments)
         return float(self.method.episode_bonus(ep))
 
     def at_rollout_boundary(self) -> None:
@@ -207,10 +216,12 @@ class TrainingSession:
         if step == self.started_at_step and step > 0:
             return  # the boundary a resume starts from was handled before the checkpoint
         report = self.method.update(step)
+        if self.relay is not None and step > self.cfg.agent.learning_starts:  # when the agents train
+            self.relay.train()
         if report is not None:
             if report.reward_changed and self.buffer is not None:
                 t0 = time.perf_counter()
-                n = self.buffer.relabel(self.method.reward, self.method.weight, self.method.task_reward_scale)
+                n = self.buffer.relabel(self.shaping.relabel_reward)
                 report.metrics["relabeled"] = float(n)
                 report.metrics["relabel_s"] = time.perf_counter() - t0
             self.run.append_updates({"step": float(step), **report.metrics})
@@ -274,23 +285,22 @@ class TrainingSession:
             snaps = [e.snapshot() for e in self.env.envs]
             np.savez(writer.file("envs.npz"), **{f"actions_{i}": s["actions"] for i, s in enumerate(snaps)})
             save_tree(self.method.state_dict(), writer.file("method"))
-            agent = self.agent
+            relay_state = None
+            if self.relay is not None:
+                blob, relay_state = self.relay.state()
+                writer.file("relay.bin").write_bytes(blob)
             state = {
                 "version": CHECKPOINT_VERSION,
                 "step": step,
-                "n_updates": int(agent._n_updates),
-                "episode_num": int(agent._episode_num),
+                "agent_loop": agent_lib.loop_state(self.agent),
                 "episodes_seen": self.episodes_seen,
                 "last_eval_step": self.last_eval_step,
                 "wall_s": self.wall_elapsed(),
                 "buffer_rng": self.buffer.rng.bit_generator.state if self.buffer is not None else None,
-                "action_space_rng": agent.action_space.np_random.bit_generator.state,
                 "global_rng": _global_rng_state(),
-                "last_episode_starts": np.asarray(agent._last_episode_starts).tolist(),
-                "ep_info_buffer": list(agent.ep_info_buffer or []),
-                "ep_success_buffer": [float(x) for x in (agent.ep_success_buffer or [])],
                 "envs": [{"rng": s["rng"], "seed": s["seed"]} for s in snaps],
                 "buffer_saved": self.cfg.checkpoint.save_buffer and self.buffer is not None,
+                "relay": relay_state,
             }
             writer.commit(json.loads(json.dumps(state, default=_json_num)))
         except BaseException:
@@ -315,26 +325,18 @@ class TrainingSession:
             with np.load(ckpt / "envs.npz") as z:
                 actions = [z[f"actions_{i}"] for i in range(len(self.env.envs))]
             self.method.load_state_dict(load_tree(ckpt / "method"))
+            if self.relay is not None:
+                self.relay.load_state((ckpt / "relay.bin").read_bytes(), state["relay"], str(ckpt / "relay.bin"))
         except (OSError, KeyError, ValueError, EOFError) as err:
             raise RunDirError(
                 f"checkpoint {ckpt} is unreadable or from another config ({type(err).__name__}: {err}). "
                 "Rerun with --force to start the run over."
             ) from None
-        agent = self.agent
         obs = [env.restore({"rng": e["rng"], "seed": e["seed"], "actions": a})
                for env, e, a in zip(self.env.envs, state["envs"], actions, strict=True)]
-        agent._last_obs = np.stack(obs).astype(self.env.observation_space.dtype)
-        agent._last_episode_starts = np.asarray(state["last_episode_starts"], dtype=bool)
-        agent.num_timesteps = int(state["step"])
-        agent._n_updates = int(state["n_updates"])
-        agent._episode_num = int(state["episode_num"])
-        agent.action_space.np_random.bit_generator.state = state["action_space_rng"]
-        from collections import deque
-
-        agent.ep_info_buffer = deque(state["ep_info_buffer"], maxlen=agent._stats_window_size)
-        agent.ep_success_buffer = deque(state["ep_success_buffer"], maxlen=agent._stats_window_size)
+        agent_lib.set_loop_state(self.agent, state["agent_loop"], int(state["step"]), np.stack(obs))
         _set_global_rng_state(state["global_rng"])
-        self.policy_keys = agent_lib.policy_key_snapshot(agent)
+        self.policy_keys = agent_lib.policy_key_snapshot(self.agent)
         self.episodes_seen = int(state["episodes_seen"])
         self.last_eval_step = int(state["last_eval_step"])
         self.last_ckpt_step = int(state["step"])
@@ -383,7 +385,7 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
         from dataclasses import replace
 
         cfg = replace(cfg, steps=task.paper_budget)
-    check_variant(cfg.method, base_variant(cfg.variant))
+    cfg.method_info.check_variant(cfg.variant)
     unit = agent_lib.rollout_transitions(cfg)  # the agent collects whole rollouts of this many transitions
     if cfg.steps % unit:
         from dataclasses import replace
@@ -402,7 +404,7 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
             return RunResult(run.path, "skipped", int(summary.get("steps", 0)), summary.get("final", {}))
         clean_stale_tmp(run)
     created = not run.path.exists()
-    run.create(cfg, task.env_version)
+    run.create(cfg, task)
     try:
         session = TrainingSession(cfg, task, run)
     except BaseException:
@@ -422,7 +424,8 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
         log(f"[resume] {run.path} from step {session.steps}")
     else:
         run.write_eval([])
-    variant = f"/{cfg.variant}" if cfg.variant else ""
+    column = column_name(cfg.variant, cfg.label)
+    variant = f"/{column}" if column else ""
     log(f"[run] {task.key} method={cfg.method}{variant} agent={agent_lib.agent_kind(cfg)} "
         f"seed={cfg.seed} steps={cfg.steps} -> {run.path}")
     session.learn()

@@ -12,9 +12,9 @@ from typing import Any
 
 import numpy as np
 
+from core.rendering import SceneRenderer
 from harness.backbones import make_backbone
 from harness.config import RunConfig
-from harness.rendering import SceneRenderer
 from harness.segments import render_segments, segment_starts, segment_states
 from methods.base import Episode, Segment
 from tasks.base import TaskSpec

@@ -1,38 +1,52 @@
-"""Reward methods. ``METHODS`` maps a name to a RewardMethod class; ``VARIANTS`` lists each one's variants."""
+"""Reward methods. ``METHODS`` maps a name to its registration: class, config section, variants, title, agent.
+
+A new method is one folder and one ``METHODS.register(...)`` call here; the runtime learns everything
+it needs about a method (its config section, which agent a variant trains, its report title) from the
+registration and the `RewardMethod` interface, never from the method's name.
+"""
 
 from __future__ import annotations
 
-from harness.registry import Registry, UnknownNameError
-from methods.base import Episode, RewardMethod, Segment, UpdateReport
-from methods.furl import Furl
-from methods.mvr import MVR, MVR_VARIANTS
-from methods.roboclip import ROBOCLIP_VARIANTS, RoboClip
+from methods.base import (
+    AgentSpec,
+    BatchReward,
+    Episode,
+    MethodInfo,
+    MethodRegistry,
+    RelaySpec,
+    RewardMethod,
+    Segment,
+    UpdateReport,
+)
+from methods.furl import Furl, FurlConfig
+from methods.mvr import MVR, MVR_VARIANTS, MvrConfig
+from methods.roboclip import ROBOCLIP_VARIANTS, RoboClip, RoboclipConfig, roboclip_agent
 from methods.task_only import TaskOnly
-from methods.vlm_rm import VLM_RM_VARIANTS, VlmRm
+from methods.vlm_rm import VLM_RM_VARIANTS, VlmRm, VlmRmConfig
 
-METHODS: Registry[type[RewardMethod]] = Registry("method")
-VARIANTS: dict[str, tuple[str, ...]] = {}
+METHODS = MethodRegistry()
 
-METHODS.register("task-only", TaskOnly, "TQC/SAC on the task reward only (no VLM, no rendering)")
-VARIANTS["task-only"] = ("sparse",)
-METHODS.register("mvr", MVR, "MVR: state relevance from multi-view video comparisons, r = r_task + w*r_VLM")
-VARIANTS["mvr"] = MVR_VARIANTS
-METHODS.register("vlm-rm", VlmRm, "VLM-RM: CLIP goal-baseline rewards of filmed frames fitted by a state model, "
-                 "r = r_task + w*f(s)")
-VARIANTS["vlm-rm"] = VLM_RM_VARIANTS
-METHODS.register("roboclip", RoboClip, "RoboCLIP: episode video-prompt similarity added at the final transition "
-                 "(adapted: ViCLIP+TQC, the default; original: S3D+PPO)")
-VARIANTS["roboclip"] = ROBOCLIP_VARIANTS
-METHODS.register("furl", Furl, "FuRL: projection heads aligned online, (success-1) + rho*r_vlm per sampled batch, "
-                 "relay RL")
-VARIANTS["furl"] = ()
+# Registration order is the column order of report tables (the paper's: MVR first).
+METHODS.register("mvr", MVR, config=MvrConfig, title="MVR", variants=MVR_VARIANTS,
+                 description="MVR: state relevance from multi-view video comparisons, r = r_task + w*r_VLM")
+METHODS.register("task-only", TaskOnly, title="TQC", variants=("sparse",),
+                 description="TQC/SAC on the task reward only (no VLM, no rendering)")
+METHODS.register("vlm-rm", VlmRm, config=VlmRmConfig, title="VLM-RM", variants=VLM_RM_VARIANTS,
+                 description="VLM-RM: CLIP goal-baseline rewards of filmed frames fitted by a state model, "
+                             "r = r_task + w*f(s)")
+METHODS.register("roboclip", RoboClip, config=RoboclipConfig, title="RoboCLIP", variants=ROBOCLIP_VARIANTS,
+                 agent=roboclip_agent,
+                 description="RoboCLIP: episode video-prompt similarity added at the final transition "
+                             "(adapted: ViCLIP+TQC, the default; original: S3D+PPO)")
+METHODS.register("furl", Furl, config=FurlConfig, title="FuRL",
+                 description="FuRL: projection heads aligned online, (success-1) + rho*r_vlm per sampled batch, "
+                             "relay RL")
 
 
 def check_variant(method: str, variant: str | None) -> None:
     """Fail with the valid variants when ``variant`` is not one of ``method``'s."""
-    METHODS.get(method)
-    if variant is not None and variant not in VARIANTS.get(method, ()):
-        raise UnknownNameError(f"variant of method {method!r},", variant, list(VARIANTS.get(method, ())))
+    METHODS.info(method).check_variant(variant)
 
 
-__all__ = ["METHODS", "VARIANTS", "Episode", "RewardMethod", "Segment", "UpdateReport", "check_variant"]
+__all__ = ["METHODS", "AgentSpec", "BatchReward", "Episode", "MethodInfo", "RelaySpec", "RewardMethod", "Segment",
+           "UpdateReport", "check_variant"]

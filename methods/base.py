@@ -1,16 +1,41 @@
-"""The RewardMethod interface and the data a method receives (Episode, Segment, UpdateReport)."""
+"""The RewardMethod interface, the data a method receives, and what a method registers with.
+
+This is the only interface the runtime calls: `RewardMethod` (rewards, episodes, segments, updates, state),
+`Episode`/`Segment`/`UpdateReport` (what flows between them), the narrow hooks whose plumbing the
+runtime owns (`BatchReward`, `RelaySpec`, `AgentSpec`) and `MethodInfo` (a method's registration).
+Methods never import the runtime; they read the run's config through the attributes named in `RunView`.
+"""
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from harness.config import RunConfig
-    from tasks.base import TaskSpec
+from core.registry import Registry, UnknownNameError
+from tasks.base import TaskSpec
+
+BatchReward = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+"""``(obs, next_obs, r_task, success) -> reward`` of a sampled batch (float32[B] each; FuRL's sample-time reward)."""
+
+TextEncoder = Callable[[list[str]], np.ndarray]
+"""``prompts -> float32[N, D]`` L2-normalised text embeddings of the run's backbone."""
+
+
+class RunView(Protocol):
+    """What a method may read of the run's config (the harness's RunConfig satisfies it)."""
+
+    seed: int
+    steps: int | None
+    variant: str | None
+    agent: Any
+    env: Any
+    vlm: Any
+
+    @property
+    def method_config(self) -> Any: ...
 
 
 @dataclass
@@ -68,7 +93,42 @@ class UpdateReport:
     metrics: dict[str, float] = field(default_factory=dict)
 
 
-class RewardMethod(ABC):
+@dataclass(frozen=True)
+class AgentSpec:
+    """An agent other than the run's ``agent.name`` that a method's variant trains (RoboCLIP original: PPO)."""
+
+    kind: str
+    """Agent registry name (``ppo``)."""
+    options: dict[str, Any] = field(default_factory=dict)
+    """Constructor arguments of that agent (PPO: n_steps, batch_size, ...)."""
+    rollout_transitions: int = 0
+    """Transitions (all envs) between its training phases; runs are whole multiples of it."""
+
+
+@dataclass
+class RelaySpec:
+    """A second agent that acts for some envs and learns from the same buffer with its own batch reward (FuRL).
+
+    The harness builds it (an ``agent`` section with ``agent_overrides`` replaced), asks ``acting`` once per
+    vector-env step which envs it takes, adds Gaussian noise of ``noise`` (in [-1, 1] action units) to its
+    actions, and trains it at the main agent's cadence while ``active()`` is true.
+    """
+
+    agent_overrides: dict[str, Any]
+    """AgentConfig fields replaced for the second agent (name, learning rates, net_arch, ...)."""
+    batch_reward: BatchReward
+    """Its reward of every sampled batch."""
+    acting: Callable[[bool], np.ndarray]
+    """``acting(warmup) -> bool[n_envs]``: the envs it acts for this step (called once per step; advances)."""
+    active: Callable[[], bool]
+    """Whether it still acts and learns."""
+    noise: float = 0.0
+    """Standard deviation of the Gaussian noise on its actions, in [-1, 1] units."""
+    seed: int = 0
+    """Seed of its agent, its buffer view's sampler and its noise."""
+
+
+class RewardMethod:
     """A reward method: r = r_task + weight * reward(states); learns from episodes and rendered segments."""
 
     name: str = ""
@@ -82,17 +142,24 @@ class RewardMethod(ABC):
     """Backbone name the harness builds a `VideoScorer` for (None: the method renders nothing)."""
     backbone_options: dict[str, Any] = {}
     """Extra options for that backbone's factory (RoboCLIP original: S3D's raw dot product)."""
-    segment_length: int | None = None
-    """Steps per scored clip (None: ``mvr.segment_length``; 1: single frames; 0: one clip per whole episode)."""
-    segment_stride: int | None = None
-    """Steps between clip starts (None: ``mvr.segment_stride``; 0: the clip length)."""
+    segment_length: int = 64
+    """Steps per scored clip (64: the paper's T_video; 1: single frames; 0: one clip per whole episode)."""
+    segment_stride: int = 64
+    """Steps between clip starts (0: the clip length)."""
+    sparse_task_reward: bool = False
+    """Train on the sparse task reward ``success - 1`` instead of r_task (the ``sparse`` variants)."""
+    batch_reward: BatchReward | None = None
+    """When set, replaces the stored reward of every batch the agent samples (FuRL); None for most methods."""
 
-    def __init__(self, cfg: RunConfig, task: TaskSpec) -> None:
+    def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         self.cfg, self.task = cfg, task
+        self.config: Any = cfg.method_config
+        """The method's own config section (``cfg.mvr`` for MVR; None for a method without one)."""
+        self.sparse_task_reward = cfg.variant == "sparse"
 
-    @abstractmethod
     def reward(self, states: np.ndarray) -> np.ndarray:
         """r_VLM of a batch of states float32[B, obs_dim] -> float32[B] (vectorised)."""
+        raise NotImplementedError
 
     def on_episode(self, episode: Episode) -> None:  # noqa: B027  (optional hook)
         """Called for every finished training episode."""
@@ -101,15 +168,19 @@ class RewardMethod(ABC):
         """The views to render this finished episode from (usually one), or None to skip rendering it."""
         return None
 
-    def on_segments(self, segments: list[Segment]) -> None:  # noqa: B027  (optional hook)
-        """Called with the scored segments of a rendered episode."""
+    def on_segments(self, episode: Episode, segments: list[Segment]) -> None:  # noqa: B027  (optional hook)
+        """Called with a rendered episode's scored segments, right after `on_episode` of the same episode."""
 
     def update(self, step: int) -> UpdateReport | None:
         """Called after every env step batch; refit when due and say whether the reward changed."""
         return None
 
-    def setup(self, agent: Any, scorer: Any) -> None:  # noqa: B027  (optional hook)
-        """Called once the agent and the `VideoScorer` (None for methods that render nothing) exist."""
+    def setup(self, encode_text: TextEncoder | None) -> None:  # noqa: B027  (optional hook)
+        """Called once the backbone exists, with its text encoder (None for methods that render nothing)."""
+
+    def relay_spec(self) -> RelaySpec | None:
+        """A second agent the harness should build and drive (FuRL's relay RL), or None."""
+        return None
 
     def episode_bonus(self, episode: Episode) -> float:
         """A reward added to the episode's final transition before it is stored (RoboCLIP); 0 for most methods.
@@ -133,3 +204,73 @@ class RewardMethod(ABC):
     def diagnostics(self) -> dict[str, float]:
         """Scalars for logs and eval rows (e.g. r_VLM statistics)."""
         return {}
+
+
+AgentRule = Callable[[str | None, Any, int], AgentSpec | None]
+"""``(variant, method section, n_envs) -> AgentSpec | None``: which agent a variant trains, if not ``agent.name``."""
+
+
+@dataclass(frozen=True)
+class MethodInfo:
+    """A method's registration: everything the runtime and the sweeps need to know about it."""
+
+    name: str
+    cls: type[RewardMethod]
+    """The RewardMethod class, built as ``cls(cfg, task)``."""
+    config: type | None = None
+    """Its config section (a frozen dataclass whose ``SECTION`` names the dotted prefix), or None."""
+    variants: tuple[str, ...] = ()
+    """Its named variants (ablations)."""
+    title: str = ""
+    """Its column title in report tables (``MVR``, ``VLM-RM``)."""
+    description: str = ""
+    """One line for ``harness list methods``."""
+    agent: AgentRule | None = None
+    """Which agent a variant trains when not the run's ``agent.name`` (RoboCLIP original: PPO)."""
+    order: int = 0
+    """Registration order: the column order of report tables."""
+
+    @property
+    def section(self) -> str | None:
+        """The config section's key prefix (``mvr``), or None."""
+        return None if self.config is None else str(self.config.SECTION)  # type: ignore[attr-defined]
+
+    def check_variant(self, variant: str | None) -> None:
+        """Fail naming the valid variants when ``variant`` is not one of this method's."""
+        if variant is not None and variant not in self.variants:
+            raise UnknownNameError(f"variant of method {self.name!r}", variant, list(self.variants),
+                                   plural=f"variants of method {self.name!r}")
+
+    def agent_spec(self, variant: str | None, section: Any, n_envs: int) -> AgentSpec | None:
+        """The agent this variant trains instead of ``agent.name``, or None."""
+        return None if self.agent is None else self.agent(variant, section, n_envs)
+
+
+class MethodRegistry(Registry[MethodInfo]):
+    """``METHODS``: name -> `MethodInfo`, registered with the method's class and metadata."""
+
+    def __init__(self) -> None:
+        super().__init__("method")
+
+    def register(self, name: str, cls: type[RewardMethod], description: str = "", *,  # type: ignore[override]
+                 config: type | None = None, variants: tuple[str, ...] = (), title: str = "",
+                 agent: AgentRule | None = None) -> MethodInfo:
+        """Register a method with its config section, variants, report title and agent rule."""
+        if config is not None and not getattr(config, "SECTION", ""):
+            raise ValueError(f"method {name!r}: config class {config.__name__} needs a SECTION class variable")
+        info = MethodInfo(name, cls, config, tuple(variants), title or name, description, agent, order=len(self))
+        super().register(name, info, description)
+        return info
+
+    def unregister(self, name: str) -> None:
+        """Remove a registration (tests that register a toy method clean up with this)."""
+        self.get(name)
+        del self._entries[name]
+
+    def info(self, name: str) -> MethodInfo:
+        """The registration of ``name``; unknown names fail listing the registered ones."""
+        return self.get(name)
+
+    def infos(self) -> Iterator[MethodInfo]:
+        """Every registration, in registration order."""
+        return (e.obj for e in self.entries())

@@ -19,6 +19,8 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
+from core.config import in_range, positive
+
 
 @contextmanager
 def one_torch_thread() -> Iterator[None]:
@@ -99,19 +101,37 @@ class NumpyMLP:
 
 
 @dataclass(frozen=True)
-class RegressionFit:
-    """How a state model is fitted (from a method's config section)."""
+class StateModelFit:
+    """The state-model fields every comparison method's section shares (VLM-RM, RoboCLIP, FuRL): one copy.
 
+    The sections inherit it, so the keys stay ``vlm_rm.lr``, ``roboclip.patience``, ...; `fit_regression`
+    reads its fitting fields directly from the section.
+    """
+
+    update_every: int = 100_000
+    """Environment steps between refits of the state model (MVR's T_update); the buffer is relabeled after each."""
+    dataset_size: int = 20_000
+    """Capacity of the state model's dataset in rows (filmed states; oldest out first)."""
+    hidden: int = 512
+    """Hidden width of the state model (two hidden ReLU layers, like MVR's g_state)."""
     lr: float = 5e-4
+    """AdamW learning rate of the state model."""
     weight_decay: float = 1e-3
+    """AdamW weight decay of the state model."""
     batch_size: int = 256
+    """Rows per gradient step of the state model's MSE fit."""
     max_epochs: int = 50
+    """Upper bound on passes over the dataset per refit (early stopping usually ends sooner)."""
     patience: int = 5
+    """Epochs without validation improvement before stopping."""
     val_fraction: float = 0.05
+    """Held-out fraction of the filmed episodes for early stopping."""
 
-    @classmethod
-    def of(cls, section: Any) -> RegressionFit:
-        return settings_from(cls, section)
+    def validate_fit(self, min_name: str) -> None:
+        """The checks of the shared fields, and that ``min_name`` (frames or episodes before the first fit) > 0."""
+        positive(self, "update_every", "dataset_size", "hidden", "batch_size", "max_epochs", "patience", min_name)
+        in_range(self, "val_fraction", 0.0, 0.5)
+        in_range(self, "lr", 0.0, 1.0, low_open=True)
 
 
 class RegressionData:
@@ -175,14 +195,14 @@ def _loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return F.mse_loss(pred, target)
 
 
-def fit_regression(model: StateModel, optimizer: torch.optim.Optimizer, data: RegressionData, s: RegressionFit,
+def fit_regression(model: StateModel, optimizer: torch.optim.Optimizer, data: RegressionData, s: StateModelFit,
                    rng: np.random.Generator) -> dict[str, float]:
     """MSE fit of ``model`` to the data's targets, early-stopped on held-out groups; keeps the best weights."""
     with one_torch_thread():
         return _fit_regression(model, optimizer, data, s, rng)
 
 
-def _fit_regression(model: StateModel, optimizer: torch.optim.Optimizer, data: RegressionData, s: RegressionFit,
+def _fit_regression(model: StateModel, optimizer: torch.optim.Optimizer, data: RegressionData, s: StateModelFit,
                     rng: np.random.Generator) -> dict[str, float]:
     assert data.states is not None and data.targets is not None
     train_idx, val_idx = data.split(s.val_fraction, rng)

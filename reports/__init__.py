@@ -1,15 +1,16 @@
 """Reports: run directories -> per-task tables, aggregates (IQM, bootstrap CIs), plots and published references.
 
-Entry points: ``build_report`` (behind ``harness report``) and ``check_runs`` (behind ``--check``).
+Entry points: ``build_report`` (behind ``harness report``) and ``check_runs`` (behind ``--check``). Reports read
+run directories only: task facts and method titles come from each run's ``meta.json``; nothing here imports
+``tasks``, ``methods`` or ``harness``.
 """
 
 from reports.load import (
-    BUILTIN_TASK_INFO,
+    Catalog,
+    MetaError,
     RunRecord,
     Score,
     TaskInfo,
-    builtin_task_info,
-    default_task_info,
     load_run,
     load_runs,
     long_table,
@@ -38,9 +39,9 @@ from reports.stats import (
 from reports.tables import Cell, Column, ResultTable, render, to_csv, to_latex, to_markdown
 
 __all__ = [
-    "BUILTIN_TASK_INFO", "FORMATS", "REFERENCE_SETS", "Cell", "Column", "Interval", "ReportCheckError",
+    "FORMATS", "REFERENCE_SETS", "Catalog", "Cell", "Column", "Interval", "MetaError", "ReportCheckError",
     "ReportResult", "ResultTable", "RunRecord", "Score", "SuiteReport", "TaskInfo", "aggregate_intervals",
-    "aggregate_mean", "average_ranks", "build_report", "builtin_task_info", "check_runs", "default_task_info", "iqm",
+    "aggregate_mean", "average_ranks", "build_report", "check_runs", "iqm",
     "load_reference", "load_run", "load_runs", "long_table", "normalised", "optimality_gap", "performance_profile",
     "place_references", "rank_rows", "reference_ids", "reference_table", "render", "run_score",
     "stratified_bootstrap_ci", "to_csv", "to_latex", "to_markdown",

@@ -4,12 +4,16 @@ A run directory is ``<root>/<suite>/<task>/<method>[/<variant>]/seed<k>/`` and i
 ``config.json``; ``meta.json``, ``eval.csv`` and ``summary.json`` sit beside it (``summary.json`` only
 once the run completed). The *final score* of a run is its last ``eval.csv`` row (the summary's
 ``final`` block when ``eval.csv`` has no rows); ``at_step`` selects the last row at or before a step.
+
+Everything reports know about tasks and methods comes from ``meta.json`` (schema 2): its ``task`` entry
+(metric, max_return, success_bar, title, group, suite_tasks ...) and its ``method`` entry (title, column
+order, variant, sweep label, column). A run directory without them fails with one line naming it and the
+command that adds them (``python -m harness.migrate``); reports import neither ``tasks`` nor ``methods``.
 """
 
 from __future__ import annotations
 
 import csv
-import functools
 import json
 import math
 from collections.abc import Callable, Iterable, Sequence
@@ -21,7 +25,7 @@ import numpy as np
 
 
 class TaskInfo(TypedDict):
-    """The facts about a task that reports need: headline metric, largest return and success bar."""
+    """The facts about a task that scores need: headline metric, largest return and success bar."""
 
     metric: Literal["return", "success"]
     max_return: float | None
@@ -29,72 +33,18 @@ class TaskInfo(TypedDict):
 
 
 TaskInfoFn = Callable[[str, str], TaskInfo]
-"""``task_info(suite, task) -> TaskInfo``: the hook through which reports learn task facts."""
+"""``task_info(suite, task) -> TaskInfo``: how tables learn task facts (``Catalog.info``)."""
 
-HUMANOID_TASKS = (
-    "walk", "run", "stair", "slide", "stand", "sit_simple", "sit_hard", "balance_simple", "balance_hard",
-)
-"""The humanoid suite in the paper's Table 1 order: four dynamic tasks, then five static ones."""
-HUMANOID_GROUPS = (HUMANOID_TASKS[:4], HUMANOID_TASKS[4:])
-"""Dynamic and static humanoid tasks; tables put a rule between the two groups as the paper does."""
-HUMANOID_BARS = {
-    "stand": 800.0, "walk": 700.0, "run": 700.0, "stair": 700.0, "slide": 700.0,
-    "sit_simple": 750.0, "sit_hard": 750.0, "balance_simple": 800.0, "balance_hard": 800.0,
-}
-"""HumanoidBench success thresholds (the paper's Table 1 'Success' column)."""
-CW10_TASKS = (
-    "hammer", "push-wall", "faucet-close", "push-back", "stick-pull",
-    "handle-press-side", "push", "shelf-place", "window-close", "peg-unplug-side",
-)
-"""Continual World's CW10 in its canonical (and the paper's Table 2) order."""
-
-TASK_ORDER: dict[str, tuple[str, ...]] = {"humanoid": HUMANOID_TASKS, "cw10": CW10_TASKS}
-"""Canonical task order per suite; tasks not listed follow alphabetically."""
-TASK_GROUPS: dict[str, tuple[tuple[str, ...], ...]] = {"humanoid": HUMANOID_GROUPS}
-"""Task groups separated by a rule in LaTeX tables."""
-
-BUILTIN_TASK_INFO: dict[tuple[str, str], TaskInfo] = {
-    **{("humanoid", t): TaskInfo(metric="return", max_return=1000.0, success_bar=HUMANOID_BARS[t])
-       for t in HUMANOID_TASKS},
-    **{("cw10", t): TaskInfo(metric="success", max_return=None, success_bar=None) for t in CW10_TASKS},
-}
-"""Task facts used when the ``tasks`` package is not importable or does not know a task."""
+META_TASK_KEYS = ("suite", "name", "metric", "max_return", "success_bar")
+"""Keys a run's ``meta.json`` ``task`` entry must have (written by the harness since meta schema 2)."""
+META_METHOD_KEYS = ("name", "title", "order", "column")
+"""Keys a run's ``meta.json`` ``method`` entry must have."""
+MIGRATE_HINT = "python -m harness.migrate"
+"""The command that adds the task and method entries to run directories written before meta schema 2."""
 
 
-def builtin_task_info(suite: str, task: str) -> TaskInfo:
-    """Task facts from the built-in constants for the humanoid and cw10 suites; unknown names fail clearly."""
-    try:
-        return BUILTIN_TASK_INFO[(suite, task)]
-    except KeyError:
-        known = sorted({s for s, _ in BUILTIN_TASK_INFO})
-        if suite not in known:
-            raise KeyError(f"no task facts for suite {suite!r}; built-in suites: {', '.join(known)} "
-                           "(pass task_info= to report other suites)") from None
-        tasks = [t for s, t in BUILTIN_TASK_INFO if s == suite]
-        raise KeyError(f"no task facts for {suite} task {task!r}; valid {suite} tasks: {', '.join(tasks)}") from None
-
-
-@functools.lru_cache(maxsize=1)
-def _tasks_get_task() -> Callable[[str, str], Any] | None:
-    """``tasks.get_task`` if the tasks package imports here, else None (reports must work without simulators)."""
-    try:
-        from tasks import get_task
-    except Exception:  # noqa: BLE001  (any import failure means: fall back to the built-in constants)
-        return None
-    return get_task
-
-
-def default_task_info(suite: str, task: str) -> TaskInfo:
-    """Task facts from the ``tasks`` registry (TaskSpec.metric/max_return/success_bar), else the built-ins."""
-    get_task = _tasks_get_task()
-    if get_task is not None:
-        try:
-            spec = get_task(suite, task)
-        except Exception:  # noqa: BLE001  (suite not registered yet: use the constants)
-            spec = None
-        if spec is not None:
-            return TaskInfo(metric=spec.metric, max_return=spec.max_return, success_bar=spec.success_bar)
-    return builtin_task_info(suite, task)
+class MetaError(ValueError):
+    """A run directory whose ``meta.json`` lacks the task or method facts reports read."""
 
 
 @dataclass(frozen=True)
@@ -129,11 +79,32 @@ class RunRecord:
     evals: list[EvalRow]
     summary: dict[str, Any] | None
     config: dict[str, Any] = field(repr=False, default_factory=dict)
+    task_facts: dict[str, Any] = field(repr=False, default_factory=dict)
+    """meta.json's ``task`` entry: metric, max_return, success_bar, title, domain, group, suite_tasks, ..."""
+    method_facts: dict[str, Any] = field(repr=False, default_factory=dict)
+    """meta.json's ``method`` entry: name, title, order (column order), variant, label, column."""
 
     @property
     def label(self) -> str:
-        """The column a run belongs to: ``method`` or ``method/variant``."""
+        """The column a run belongs to: ``method`` or ``method/variant`` (variant: the method's variant and the
+        sweep label joined as in the run directory, ``views-2+w=0.5``)."""
         return self.method if not self.variant else f"{self.method}/{self.variant}"
+
+    @property
+    def info(self) -> TaskInfo:
+        """The task facts scores need, from meta.json."""
+        f = self.task_facts
+        return TaskInfo(metric=f["metric"], max_return=f["max_return"], success_bar=f["success_bar"])
+
+    @property
+    def method_title(self) -> str:
+        """The method's report title as registered (``MVR``, ``TQC`` for task-only)."""
+        return str(self.method_facts.get("title") or self.method)
+
+    @property
+    def method_order(self) -> int:
+        """The method's registration order: the column order of tables."""
+        return int(self.method_facts.get("order", 1 << 30))
 
     @property
     def complete(self) -> bool:
@@ -202,18 +173,47 @@ def read_eval_csv(path: Path) -> list[EvalRow]:
     return sorted(rows, key=lambda r: r.step)
 
 
-def load_run(run_dir: Path) -> RunRecord:
-    """Read one run directory (``config.json`` required; ``meta.json``, ``eval.csv``, ``summary.json`` optional).
+def _meta_entries(
+    run_dir: Path, meta: dict[str, Any] | None, root: Path | None,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The ``task`` and ``method`` entries of a run's meta.json; a clear one-line error where they are missing."""
+    where = run_dir / "meta.json"
+    fix = f"add them with `{MIGRATE_HINT} {root or run_dir}` (or rerun the run with --force)"
+    if meta is None:
+        raise MetaError(f"{run_dir}: no meta.json, so no task facts (metric, max_return, success_bar) to report; "
+                        f"{fix}")
+    entries = []
+    for key, required in (("task", META_TASK_KEYS), ("method", META_METHOD_KEYS)):
+        entry = meta.get(key)
+        if not isinstance(entry, dict):
+            raise MetaError(f"{where}: no {key!r} entry (written before meta schema 2, which records the task "
+                            f"facts and method title reports read); {fix}")
+        missing = [k for k in required if k not in entry]
+        if missing:
+            raise MetaError(f"{where}: {key!r} entry lacks {', '.join(missing)}; {fix}")
+        entries.append(entry)
+    task, method = entries
+    if task["metric"] not in ("return", "success"):
+        raise MetaError(f"{where}: task metric {task['metric']!r} is neither 'return' nor 'success'")
+    return task, method
 
-    ``steps`` may be null in the config (left to the budget): the summary's ``steps`` is used then;
-    ``backbone`` is read from the top level or, failing that, from ``vlm.backbone``.
+
+def load_run(run_dir: Path, root: Path | None = None) -> RunRecord:
+    """Read one run directory (``config.json`` and ``meta.json`` required; ``eval.csv``, ``summary.json`` optional).
+
+    Task facts and the method's title, column order and column name come from ``meta.json``'s ``task`` and
+    ``method`` entries (reports import neither tasks nor methods). ``steps`` may be null in the config (left to
+    the budget): the summary's ``steps`` is used then; ``backbone`` is read from the top level or, failing that,
+    from ``vlm.backbone``. ``root`` (the runs directory) only words the error of a run without those entries.
     """
     cfg_path = run_dir / "config.json"
     cfg = _read_json(cfg_path)
     missing = [k for k in REQUIRED_CONFIG_KEYS if k not in cfg]
     if missing:
         raise ValueError(f"{cfg_path}: missing key(s) {', '.join(missing)} (needs {', '.join(REQUIRED_CONFIG_KEYS)})")
-    meta = _read_json(run_dir / "meta.json") if (run_dir / "meta.json").is_file() else {}
+    meta = _read_json(run_dir / "meta.json") if (run_dir / "meta.json").is_file() else None
+    task_facts, method_facts = _meta_entries(run_dir, meta, root)
+    meta = meta or {}
     summary = _read_json(run_dir / "summary.json") if (run_dir / "summary.json").is_file() else None
     agent = cfg.get("agent")
     agent_name = agent.get("name") if isinstance(agent, dict) else agent
@@ -226,7 +226,7 @@ def load_run(run_dir: Path) -> RunRecord:
         suite=str(cfg["suite"]),
         task=str(cfg["task"]),
         method=str(cfg["method"]),
-        variant=cfg.get("variant") or None,
+        variant=method_facts.get("column") or None,
         seed=int(cfg["seed"]),
         steps=None if steps is None else int(steps),
         budget=str(cfg["budget"]),
@@ -238,6 +238,8 @@ def load_run(run_dir: Path) -> RunRecord:
         evals=read_eval_csv(run_dir / "eval.csv"),
         summary=summary,
         config=cfg,
+        task_facts=task_facts,
+        method_facts=method_facts,
     )
 
 
@@ -251,7 +253,7 @@ def load_runs(root: Path | str) -> list[RunRecord]:
     dirs = sorted(p.parent for p in root.rglob("config.json"))
     found = set(dirs)
     # a config.json below a run directory (a checkpoint, a model cache) belongs to that run, not a new one
-    runs = [load_run(d) for d in dirs if not any(a in found for a in d.parents)]
+    runs = [load_run(d, root) for d in dirs if not any(a in found for a in d.parents)]
     if not runs:
         raise ValueError(f"no run directories under {root}: no config.json found "
                          "(expected <root>/<suite>/<task>/<method>[/<variant>]/seed<k>/config.json)")
@@ -296,12 +298,11 @@ def normalised(value: float, info: TaskInfo) -> float:
     return value / info["max_return"]
 
 
-def long_table(runs: Iterable[RunRecord], task_info: TaskInfoFn | None = None) -> list[dict[str, Any]]:
+def long_table(runs: Iterable[RunRecord]) -> list[dict[str, Any]]:
     """One dict per (run, evaluation) with identity, provenance, raw and normalised values."""
-    info_fn = task_info or default_task_info
     rows: list[dict[str, Any]] = []
     for run in runs:
-        info = info_fn(run.suite, run.task)
+        info = run.info
         for ev in run.evals:
             value = ev.return_mean if info["metric"] == "return" else ev.success_rate
             rows.append({
@@ -324,11 +325,83 @@ LONG_TABLE_COLUMNS = (
 )
 
 
-def order_tasks(suite: str, tasks: Iterable[str]) -> list[str]:
-    """Tasks in the suite's canonical order, unknown ones alphabetically after."""
-    canon = TASK_ORDER.get(suite, ())
-    tasks = set(tasks)
-    return [t for t in canon if t in tasks] + sorted(tasks - set(canon))
+def _facts_key(facts: dict[str, Any]) -> tuple[Any, ...]:
+    return facts["metric"], facts["max_return"], facts["success_bar"]
+
+
+@dataclass
+class Catalog:
+    """What reports know about tasks and methods, gathered from the runs' ``meta.json`` (never from imports).
+
+    Per task the facts of its first run (by path) are used; ``conflicts`` lists tasks whose runs disagree on
+    metric, max_return or success_bar. A suite's canonical task order is the ``suite_tasks`` list its runs
+    recorded (the suite's tasks in the paper's table order), so a requested task without runs is still known.
+    """
+
+    tasks: dict[tuple[str, str], dict[str, Any]] = field(default_factory=dict)
+    suites: dict[str, list[str]] = field(default_factory=dict)
+    methods: dict[str, dict[str, Any]] = field(default_factory=dict)
+    conflicts: dict[tuple[str, str], dict[tuple[Any, ...], list[Path]]] = field(default_factory=dict)
+
+    @classmethod
+    def from_runs(cls, runs: Iterable[RunRecord]) -> Catalog:
+        cat = cls()
+        seen: dict[tuple[str, str], dict[tuple[Any, ...], list[Path]]] = {}
+        for r in sorted(runs, key=lambda r: str(r.path)):
+            key = (r.suite, r.task)
+            cat.tasks.setdefault(key, r.task_facts)
+            seen.setdefault(key, {}).setdefault(_facts_key(r.task_facts), []).append(r.path)
+            order = cat.suites.setdefault(r.suite, [])
+            for t in [*(r.task_facts.get("suite_tasks") or ()), r.task]:
+                if t not in order:
+                    order.append(t)
+            cat.methods.setdefault(r.method, r.method_facts)
+        cat.conflicts = {k: v for k, v in seen.items() if len(v) > 1}
+        return cat
+
+    def info(self, suite: str, task: str) -> TaskInfo:
+        """Metric, max_return and success bar of a task that has runs; other names fail listing the known ones."""
+        try:
+            f = self.tasks[(suite, task)]
+        except KeyError:
+            known = ", ".join(f"{s}/{t}" for s, t in self.tasks) or "(none)"
+            raise KeyError(f"no task facts for {suite}/{task}: no run of it here; tasks with runs: {known}") from None
+        return TaskInfo(metric=f["metric"], max_return=f["max_return"], success_bar=f["success_bar"])
+
+    def title(self, suite: str, task: str) -> str:
+        """The task's row title (``Sit_Simple``) as its runs recorded it; the name where none did."""
+        return str(self.tasks.get((suite, task), {}).get("title") or task)
+
+    def titles(self, suite: str, tasks: Iterable[str]) -> dict[str, str]:
+        return {t: self.title(suite, t) for t in tasks}
+
+    def suite_tasks(self, suite: str) -> list[str]:
+        """Every task of the suite the runs know of, in canonical order."""
+        return list(self.suites.get(suite, ()))
+
+    def order_tasks(self, suite: str, tasks: Iterable[str]) -> list[str]:
+        """Tasks in the suite's canonical order, unknown ones alphabetically after."""
+        canon = self.suite_tasks(suite)
+        tasks = set(tasks)
+        return [t for t in canon if t in tasks] + sorted(tasks - set(canon))
+
+    def groups(self, suite: str, tasks: Iterable[str]) -> list[list[str]] | None:
+        """The tasks split by their recorded group (humanoid: dynamic, static), in canonical order; None without."""
+        out: dict[str, list[str]] = {}
+        for t in self.order_tasks(suite, tasks):
+            group = self.tasks.get((suite, t), {}).get("group")
+            if group:
+                out.setdefault(str(group), []).append(t)
+        return list(out.values()) or None
+
+    def method_title(self, method: str) -> str:
+        """The method's registered report title (``MVR``; ``TQC`` for task-only)."""
+        return str(self.methods.get(method, {}).get("title") or method)
+
+    def method_order(self, method: str) -> int:
+        """The method's registration order (the column order); methods without it come last."""
+        order = self.methods.get(method, {}).get("order")
+        return 1 << 30 if order is None else int(order)
 
 
 def curve(runs: Sequence[RunRecord], info: TaskInfo) -> tuple[np.ndarray, np.ndarray]:

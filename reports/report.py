@@ -16,34 +16,32 @@ from pathlib import Path
 
 import numpy as np
 
-from reports import plots
 from reports.load import (
     LONG_TABLE_COLUMNS,
-    TASK_GROUPS,
-    TASK_ORDER,
+    Catalog,
     RunRecord,
     Score,
-    TaskInfoFn,
     curve,
-    default_task_info,
     load_runs,
     long_table,
     metric_value,
     normalised,
-    order_tasks,
     run_score,
 )
+from reports.plots import plot_ablation, plot_aggregates, plot_learning_curves, plot_performance_profiles
 from reports.references import load_reference, place_references, resolve_reference_names
 from reports.stats import Interval, Ties, aggregate_intervals, mean_std, performance_profile_ci
-from reports.tables import Cell, Column, ResultTable, SimpleTable, finalize, render, task_title
+from reports.tables import Cell, Column, ResultTable, SimpleTable, finalize, render
 
 FORMATS = ("md", "latex", "csv", "png", "pdf")
 """Output formats: ``md`` report.md, ``latex`` .tex tables, ``csv`` tables and long tables, ``png``/``pdf`` plots."""
 _FORMAT_ALIASES = {"markdown": "md", "tex": "latex"}
 
-METHOD_ORDER = ("mvr", "task-only", "vlm-rm", "roboclip", "furl")
-METHOD_TITLES = {"mvr": "MVR", "vlm-rm": "VLM-RM", "roboclip": "RoboCLIP", "furl": "FuRL", "task-only": "Task only"}
+DEFAULT_AGENT = "TQC"
+"""The agent a method's title implies. Another agent is appended (``MVR-SAC``); a method whose registered title
+is this agent alone (task-only: ``TQC``) takes the run's agent as its title (``SAC``)."""
 ABLATION_BASE = "mvr"
+"""The method whose variants the paper's ablation figure divides by its own mean (the figure is MVR's)."""
 
 
 class ReportCheckError(ValueError):
@@ -82,28 +80,24 @@ class ReportResult:
 
 # ---------------------------------------------------------------- grouping
 
-def _label_key(label: str) -> tuple[int, str, str]:
+def _label_key(label: str, catalog: Catalog) -> tuple[int, str, str]:
     method, _, variant = label.partition("/")
-    rank = METHOD_ORDER.index(method) if method in METHOD_ORDER else len(METHOD_ORDER)
-    return rank, method, variant
+    return catalog.method_order(method), method, variant
 
 
-def order_labels(labels: Iterable[str]) -> list[str]:
-    """Columns in the paper's order (MVR, task-only, VLM-RM, RoboCLIP, FuRL, others), variants after their base."""
-    return sorted(set(labels), key=_label_key)
+def order_labels(labels: Iterable[str], catalog: Catalog) -> list[str]:
+    """Columns in the methods' registration order (recorded in meta.json), variants after their base."""
+    return sorted(set(labels), key=lambda lab: _label_key(lab, catalog))
 
 
 def column_title(runs: Sequence[RunRecord]) -> str:
-    """Column title of a group of runs: 'TQC' for task-only with TQC, 'MVR-SAC' for MVR on SAC, '(variant)'."""
-    method, variant = runs[0].method, runs[0].variant
+    """Column title of a group of runs: the method's registered title ('MVR'; 'TQC' for task-only), the agent
+    when it is not TQC ('MVR-SAC'; task-only on SAC: 'SAC'), then '(variant)'."""
+    title, variant = runs[0].method_title, runs[0].variant
     agents = {r.agent for r in runs if r.agent}
     agent = agents.pop().upper() if len(agents) == 1 else None
-    if method == "task-only":
-        title = agent or METHOD_TITLES["task-only"]
-    else:
-        title = METHOD_TITLES.get(method, method)
-        if agent and agent != "TQC":
-            title += f"-{agent}"
+    if agent and agent != DEFAULT_AGENT:
+        title = agent if title == DEFAULT_AGENT else f"{title}-{agent}"
     return f"{title} ({variant})" if variant else title
 
 
@@ -163,6 +157,7 @@ def check_runs(
     (``mvr`` or ``mvr/w-o-reg``).
     """
     records = load_runs(runs) if isinstance(runs, (str, Path)) else list(runs)
+    catalog = Catalog.from_runs(records)
     selected = [r for r in records
                 if (suites is None or r.suite in suites) and (tasks is None or r.task in tasks)
                 and (methods is None or r.label in methods or r.method in methods)]
@@ -171,10 +166,14 @@ def check_runs(
         problems.append(f"no runs match suites={list(suites) if suites else 'any'}, "
                         f"tasks={list(tasks) if tasks else 'any'}, methods={list(methods) if methods else 'any'} "
                         f"(found {len(records)} runs)")
+    for (suite, task), facts in sorted(Catalog.from_runs(selected).conflicts.items()):
+        shown = "; ".join(f"metric {m}, max_return {mx}, success_bar {b} ({', '.join(map(str, paths))})"
+                          for (m, mx, b), paths in facts.items())
+        problems.append(f"{suite}/{task}: runs record different task facts: {shown}")
     for suite, cells in sorted(group_runs(selected).items()):
         present = {t for t, _ in cells}
-        known = present | set(TASK_ORDER.get(suite, ()))
-        suite_tasks = order_tasks(suite, present if tasks is None else {t for t in tasks if t in known})
+        known = present | set(catalog.suite_tasks(suite))
+        suite_tasks = catalog.order_tasks(suite, present if tasks is None else {t for t in tasks if t in known})
         main = {lab for _, lab in cells if "/" not in lab}
         wanted = set(cells)
         if min_seeds is not None:
@@ -183,7 +182,7 @@ def check_runs(
                                                                 "budget": defaultdict(list)}
         mixed_attr: set[str] = set()
         for task, lab in sorted(wanted, key=lambda k: (suite_tasks.index(k[0]) if k[0] in suite_tasks else 99,
-                                                        _label_key(k[1]))):
+                                                        _label_key(k[1], catalog))):
             name = f"{suite}/{task}/{lab}"
             group = cells.get((task, lab), [])
             seeds = [r.seed for r in group]
@@ -230,15 +229,15 @@ def results_table(
     suite: str,
     cells: dict[tuple[str, str], list[RunRecord]],
     labels: Sequence[str],
-    task_info: TaskInfoFn,
+    catalog: Catalog,
     at_step: int | None = None,
     ddof: int = 0,
     ties: Ties = "min",
     name: str | None = None,
 ) -> ResultTable:
     """Per-task mean ± std over seeds of each column's scores, with bars, bold and average ranks."""
-    tasks = order_tasks(suite, {t for t, lab in cells if lab in labels})
-    infos = {t: task_info(suite, t) for t in tasks}
+    tasks = catalog.order_tasks(suite, {t for t, lab in cells if lab in labels})
+    infos = {t: catalog.info(suite, t) for t in tasks}
     metrics = {i["metric"] for i in infos.values()}
     if len(metrics) > 1:
         raise ValueError(f"suite {suite} mixes task metrics {sorted(metrics)}; one table needs one metric")
@@ -271,18 +270,18 @@ def results_table(
         name=name or suite, suite=suite, metric=metric, tasks=tasks, columns=columns, cells=table_cells,
         success_bars={t: infos[t]["success_bar"] for t in tasks},
         max_returns={t: infos[t]["max_return"] for t in tasks},
-        groups=[list(g) for g in TASK_GROUPS.get(suite, ())] or None, notes=notes, ties=ties,
+        groups=catalog.groups(suite, tasks), titles=catalog.titles(suite, tasks), notes=notes, ties=ties,
     )
     return finalize(table)
 
 
 def _normalised_per_task(
     cells: dict[tuple[str, str], list[RunRecord]], lab: str, tasks: Sequence[str], suite: str,
-    task_info: TaskInfoFn, at_step: int | None,
+    catalog: Catalog, at_step: int | None,
 ) -> tuple[list[np.ndarray], list[str]]:
     per_task, used = [], []
     for t in tasks:
-        info = task_info(suite, t)
+        info = catalog.info(suite, t)
         vals = [normalised(metric_value(s, info), info) for _, s, _ in _scores(cells.get((t, lab), []), at_step)]
         vals = [v for v in vals if not np.isnan(v)]
         if vals:
@@ -298,7 +297,7 @@ def _fmt_iv(iv: Interval) -> str:
 def build_suite(
     suite: str,
     cells: dict[tuple[str, str], list[RunRecord]],
-    task_info: TaskInfoFn,
+    catalog: Catalog,
     *,
     at_step: int | None = None,
     with_references: str | None = None,
@@ -308,10 +307,10 @@ def build_suite(
     seed: int = 0,
 ) -> SuiteReport:
     """Main table, variants table, aggregates (IQM, mean, optimality gap) and MVR-normalised ablation of a suite."""
-    labels = order_labels(lab for _, lab in cells)
+    labels = order_labels((lab for _, lab in cells), catalog)
     main = [lab for lab in labels if "/" not in lab]
     variants = [lab for lab in labels if "/" in lab]
-    table = results_table(suite, cells, main or labels, task_info, at_step, ddof, ties, name=f"{suite}_results")
+    table = results_table(suite, cells, main or labels, catalog, at_step, ddof, ties, name=f"{suite}_results")
     rep = SuiteReport(suite=suite, table=table)
     if with_references:
         rep.with_references = place_references(table, with_references)
@@ -319,13 +318,13 @@ def build_suite(
         rep.with_references.notes.append("Reference columns are not bold and not ranked; ranks are among ours.")
     if variants and main:
         bases = [lab for lab in main if any(v.startswith(lab + "/") for v in variants)]
-        rep.variants = results_table(suite, cells, bases + variants, task_info, at_step, ddof, ties,
+        rep.variants = results_table(suite, cells, bases + variants, catalog, at_step, ddof, ties,
                                      name=f"{suite}_variants")
     # aggregates over normalised scores
     all_tasks = table.tasks
     rows = []
     for lab in main or labels:
-        per_task, used = _normalised_per_task(cells, lab, all_tasks, suite, task_info, at_step)
+        per_task, used = _normalised_per_task(cells, lab, all_tasks, suite, catalog, at_step)
         if not per_task:
             continue
         ivs = aggregate_intervals(per_task, reps=reps, seed=seed)
@@ -344,12 +343,13 @@ def build_suite(
                    f"({reps} resamples of runs within each task, seed {seed})."],
             caption=f"{suite}: aggregate normalised scores",
         )
-    # ablation normalised by MVR (the paper's ablation figure)
+    # ablation normalised by the base method (the paper's ablation figure: MVR)
+    base_title = catalog.method_title(ABLATION_BASE)
     abl = [v for v in variants if v.startswith(ABLATION_BASE + "/")]
     if abl and ABLATION_BASE in main:
         base_cells = {t: table.cells.get((t, ABLATION_BASE)) for t in all_tasks}
         vt = rep.variants
-        for t in order_tasks(suite, {t for (t, lab) in cells if lab in abl}):
+        for t in catalog.order_tasks(suite, {t for (t, lab) in cells if lab in abl}):
             base = base_cells.get(t)
             if base is None or base.mean == 0 or vt is None:
                 continue
@@ -362,14 +362,15 @@ def build_suite(
                 rep.ablation[t] = row
         if rep.ablation:
             names = sorted({v for r in rep.ablation.values() for v in r})
-            arows = [[task_title(suite, t)] + [_fmt_ratio(rep.ablation[t].get(v)) for v in names] for t in rep.ablation]
+            arows = [[catalog.title(suite, t)] + [_fmt_ratio(rep.ablation[t].get(v)) for v in names]
+                     for t in rep.ablation]
             means = [np.mean([rep.ablation[t][v][0] for t in rep.ablation if v in rep.ablation[t]]) for v in names]
             arows.append(["Mean over tasks"] + [f"{m:.2f}" for m in means])
             rep.ablation_table = SimpleTable(
                 name=f"{suite}_ablation", header=["Task"] + names, rows=arows,
-                notes=["Each variant's mean score divided by MVR's mean on the same task (1.00 = as good as MVR); "
-                       "± is the variant's std divided by MVR's mean."],
-                caption=f"{suite}: ablations normalised by MVR",
+                notes=[f"Each variant's mean score divided by {base_title}'s mean on the same task (1.00 = as good "
+                       f"as {base_title}); ± is the variant's std divided by {base_title}'s mean."],
+                caption=f"{suite}: ablations normalised by {base_title}",
             )
     return rep
 
@@ -383,41 +384,42 @@ def _fmt_ratio(x: tuple[float, float | None] | None) -> str:
 # ---------------------------------------------------------------- plots
 
 def _suite_plots(
-    rep: SuiteReport, cells: dict[tuple[str, str], list[RunRecord]], task_info: TaskInfoFn,
+    rep: SuiteReport, cells: dict[tuple[str, str], list[RunRecord]], catalog: Catalog,
     out_dir: Path, formats: Sequence[str], at_step: int | None, reps: int, seed: int,
 ) -> list[Path]:
     suite, table = rep.suite, rep.table
     paths: list[Path] = []
     curves = {}
     for t in table.tasks:
-        info = task_info(suite, t)
+        info = catalog.info(suite, t)
         series = {}
         for col in table.columns:
             group = [r for r in cells.get((t, col.key), []) if r.evals]
             if group:
                 series[col.title] = curve(group, info)
         if series:
-            curves[task_title(suite, t)] = series
+            curves[catalog.title(suite, t)] = series
     ylabel = "return" if table.metric == "return" else "success rate"
-    bars = {task_title(suite, t): b for t, b in table.success_bars.items()}
-    paths += plots.plot_learning_curves(curves, out_dir / f"{suite}_curves", formats, ylabel, bars,
+    bars = {catalog.title(suite, t): b for t, b in table.success_bars.items()}
+    paths += plot_learning_curves(curves, out_dir / f"{suite}_curves", formats, ylabel, bars,
                                         suptitle=f"{suite}: evaluation {ylabel} (mean ± std over seeds)")
     profiles = {}
     for col in table.columns:
-        per_task, _ = _normalised_per_task(cells, col.key, table.tasks, suite, task_info, at_step)
+        per_task, _ = _normalised_per_task(cells, col.key, table.tasks, suite, catalog, at_step)
         if per_task:
             hi_tau = max(1.0, max(float(a.max()) for a in per_task))
             taus = np.linspace(0.0, hi_tau, 101)
             p, lo, hi = performance_profile_ci(per_task, taus, reps=reps, seed=seed)
             profiles[col.title] = (taus, p, lo, hi)
-    paths += plots.plot_performance_profiles(profiles, out_dir / f"{suite}_profile", formats,
+    paths += plot_performance_profiles(profiles, out_dir / f"{suite}_profile", formats,
                                              title=f"{suite}: performance profile")
-    paths += plots.plot_aggregates(rep.aggregates, out_dir / f"{suite}_aggregates", formats,
+    paths += plot_aggregates(rep.aggregates, out_dir / f"{suite}_aggregates", formats,
                                    title=f"{suite}: aggregates (95% stratified-bootstrap CIs)")
     if rep.ablation:
-        ablation = {task_title(suite, t): row for t, row in rep.ablation.items()}
-        paths += plots.plot_ablation(ablation, out_dir / f"{suite}_ablation", formats,
-                                     title=f"{suite}: ablations normalised by MVR")
+        ablation = {catalog.title(suite, t): row for t, row in rep.ablation.items()}
+        paths += plot_ablation(ablation, out_dir / f"{suite}_ablation", formats,
+                                     title=f"{suite}: ablations normalised by "
+                                           f"{catalog.method_title(ABLATION_BASE)}")
     return paths
 
 
@@ -434,14 +436,14 @@ def _normalise_formats(formats: Iterable[str]) -> list[str]:
     return out
 
 
-def _runs_csv(runs: Sequence[RunRecord], task_info: TaskInfoFn, at_step: int | None) -> str:
+def _runs_csv(runs: Sequence[RunRecord], at_step: int | None) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["suite", "task", "method", "variant", "seed", "score_step", "return_mean", "success_rate", "score",
                 "normalised", "complete", "budget", "steps", "env_version", "agent", "backbone", "git_commit", "path"])
     for r in runs:
         s = run_score(r, at_step)
-        info = task_info(r.suite, r.task)
+        info = r.info
         value = metric_value(s, info) if s else None
         w.writerow([r.suite, r.task, r.method, r.variant or "", r.seed, s.step if s else "",
                     s.return_mean if s else "", s.success_rate if s else "", "" if value is None else value,
@@ -467,7 +469,6 @@ def build_report(
     min_seeds: int | None = None,
     *,
     at_step: int | None = None,
-    task_info: TaskInfoFn | None = None,
     ddof: int = 0,
     ties: Ties = "min",
     reps: int = 2000,
@@ -485,14 +486,14 @@ def build_report(
         raise ValueError("plots (png/pdf) need an out_dir to be written to")
     if with_references:
         resolve_reference_names(with_references)  # fail early on a bad name
-    info_fn = task_info or default_task_info
     runs = load_runs(runs_dir)
+    catalog = Catalog.from_runs(runs)
     problems = check_runs(runs, min_seeds=min_seeds, at_step=at_step)
     if check and problems:
         raise ReportCheckError(problems)
 
     grouped = group_runs(runs)
-    suites = {s: build_suite(s, grouped[s], info_fn, at_step=at_step, with_references=with_references, ddof=ddof,
+    suites = {s: build_suite(s, grouped[s], catalog, at_step=at_step, with_references=with_references, ddof=ddof,
                              ties=ties, reps=reps, seed=seed) for s in sorted(grouped)}
 
     texts: dict[str, str] = {}  # file name -> content
@@ -509,7 +510,7 @@ def build_report(
         out_dir.mkdir(parents=True, exist_ok=True)
         pf = [f for f in fmts if f in ("png", "pdf")]
         for s, rep in suites.items():
-            plot_paths[s] = _suite_plots(rep, grouped[s], info_fn, out_dir, pf, at_step, reps, seed)
+            plot_paths[s] = _suite_plots(rep, grouped[s], catalog, out_dir, pf, at_step, reps, seed)
     for s, rep in suites.items():
         md += [f"## {s}", "", "### Per-task results", "", render(rep.with_references or rep.table, "md")]
         tables: list[ResultTable | SimpleTable] = [rep.table]
@@ -522,7 +523,8 @@ def build_report(
             md += ["### Variants", "", render(rep.variants, "md")]
             tables.append(rep.variants)
         if rep.ablation_table:
-            md += ["### Ablations normalised by MVR", "", rep.ablation_table.to_markdown()]
+            md += [f"### Ablations normalised by {catalog.method_title(ABLATION_BASE)}", "",
+                   rep.ablation_table.to_markdown()]
             tables.append(rep.ablation_table)
         pngs = [p for p in plot_paths.get(s, []) if p.suffix == ".png"]
         if pngs:
@@ -548,8 +550,8 @@ def build_report(
         if "md" in fmts:
             texts["report.md"] = markdown
         if "csv" in fmts:
-            texts["runs.csv"] = _runs_csv(runs, info_fn, at_step)
-            texts["long_table.csv"] = _long_csv(long_table(runs, info_fn))
+            texts["runs.csv"] = _runs_csv(runs, at_step)
+            texts["long_table.csv"] = _long_csv(long_table(runs))
         for name, text in texts.items():
             path = out_dir / name
             path.write_text(text, encoding="utf-8")

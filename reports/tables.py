@@ -78,6 +78,8 @@ class ResultTable:
     success_bars: dict[str, float | None] = field(default_factory=dict)
     max_returns: dict[str, float | None] = field(default_factory=dict)
     groups: list[list[str]] | None = None
+    titles: dict[str, str] = field(default_factory=dict)
+    """Row title per task (``sit_simple`` -> ``Sit_Simple``); a task without one is shown by its name."""
     caption: str = ""
     label: str = ""
     notes: list[str] = field(default_factory=list)
@@ -90,6 +92,10 @@ class ResultTable:
     ranks: dict[str, float] = field(default_factory=dict)
     task_ranks: dict[tuple[str, str], float] = field(default_factory=dict)
 
+    def task_title(self, task: str) -> str:
+        """The row title of a task: its recorded title (from the runs' meta.json or the reference), else its name."""
+        return self.titles.get(task) or task
+
     @property
     def ranked_columns(self) -> list[Column]:
         return [c for c in self.columns if c.ranked]
@@ -99,13 +105,6 @@ class ResultTable:
         """The paper's 'Success / Max Return' column: return tasks that have a bar or a maximum."""
         return self.metric == "return" and any(
             self.success_bars.get(t) is not None or self.max_returns.get(t) is not None for t in self.tasks)
-
-
-def task_title(suite: str, task: str) -> str:
-    """Display name of a task: humanoid tasks capitalised as in the paper (``Sit_Simple``), others as is."""
-    if suite == "humanoid":
-        return "_".join(part[:1].upper() + part[1:] for part in task.split("_"))
-    return task
 
 
 def _bold_cells(cells: Sequence[Cell]) -> None:
@@ -194,7 +193,7 @@ def to_markdown(table: ResultTable) -> str:
         header.append("Success / Max Return")
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + [":---:"] * (len(header) - 1)) + "|"]
     for task in table.tasks:
-        row = [task_title(table.suite, task)] + [_md_cell(table.cells.get((task, c.key))) for c in table.columns]
+        row = [table.task_title(task)] + [_md_cell(table.cells.get((task, c.key))) for c in table.columns]
         if table.show_bar_column:
             row.append(_bar_text(table, task))
         lines.append("| " + " | ".join(row) + " |")
@@ -257,7 +256,7 @@ def to_latex(table: ResultTable, caption: str | None = None, label: str | None =
         if b:
             lines.append(r"\midrule")
         for task in block:
-            row = [tex_escape(task_title(table.suite, task))]
+            row = [tex_escape(table.task_title(task))]
             row += [_tex_cell(table.cells.get((task, c.key))) for c in table.columns]
             if table.show_bar_column:
                 row.append(_bar_text(table, task))
@@ -381,7 +380,7 @@ def copy_table(table: ResultTable) -> ResultTable:
         table,
         tasks=list(table.tasks), columns=[replace(c) for c in table.columns],
         cells={k: replace(v) for k, v in table.cells.items()},
-        success_bars=dict(table.success_bars), max_returns=dict(table.max_returns),
+        success_bars=dict(table.success_bars), max_returns=dict(table.max_returns), titles=dict(table.titles),
         notes=list(table.notes), summary_rows=[(t, {k: replace(v) for k, v in r.items()})
                                                for t, r in table.summary_rows],
         ranks=dict(table.ranks), task_ranks=dict(table.task_ranks),

@@ -1,9 +1,13 @@
-"""Task suites. ``TASKS`` maps ``suite/task`` to a TaskSpec; ``SUITES`` maps a suite to its task names."""
+"""Task suites. ``TASKS`` maps ``suite/task`` to a TaskSpec; ``SUITES`` maps a suite to its description.
+
+Each suite package exposes ``SUITE`` and ``suite_specs() -> (description, [TaskSpec])``; this module
+pulls them into the registries (dm_control style: a new suite is one folder and one line in ``_SUITES``).
+"""
 
 from __future__ import annotations
 
-import harness  # noqa: F401  (GL backend before mujoco)
-from harness.registry import Registry, UnknownNameError
+import core  # noqa: F401  (GL backend before mujoco)
+from core.registry import Registry, UnknownNameError
 from tasks.base import TaskSpec
 
 TASKS: Registry[TaskSpec] = Registry("task")
@@ -30,5 +34,14 @@ def get_task(suite: str, task: str) -> TaskSpec:
     return TASKS.get(key)
 
 
-from tasks import humanoid as _humanoid  # noqa: E402,F401  (registers humanoid)
-from tasks import metaworld as _metaworld  # noqa: E402,F401  (registers cw10)
+def _collect() -> None:
+    from tasks import humanoid, metaworld
+
+    for suite in (humanoid, metaworld):
+        description, specs = suite.suite_specs()
+        SUITES.register(suite.SUITE, suite.SUITE, description)
+        for spec in specs:
+            register_task(spec)
+
+
+_collect()

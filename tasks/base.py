@@ -8,7 +8,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from harness.rendering import CameraRig
+from core.rendering import CameraRig
 
 
 def mujoco_handles(env: Any) -> tuple[Any, Any]:
@@ -55,6 +55,14 @@ class TaskSpec:
     """Optional ground-truth progress of observations[..., obs_dim] -> [...] (synthetic backbone)."""
     extra: dict[str, Any] = field(default_factory=dict)
     """Suite-specific facts (e.g. the MetaWorld env id)."""
+    title: str = ""
+    """Row title in report tables (the paper's ``Sit_Simple``); empty: the name."""
+    domain: str = ""
+    """The benchmark family the task comes from (``metaworld``, ``humanoid``); empty: the suite."""
+    group: str = ""
+    """The task's group in its suite's tables (humanoid: ``dynamic``, ``static``); tables rule between groups."""
+    order: int = 0
+    """Row position in the suite's report tables (the paper's table order); ties fall back to the name."""
 
     @property
     def key(self) -> str:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from core.registry import UnknownNameError
 from harness.backbones import BACKBONES, DEFAULT_CLIP, backbone_factory, make_backbone
 from harness.backbones.synthetic import LABEL
-from harness.registry import UnknownNameError
 
 
 def progress(states: np.ndarray) -> np.ndarray:

@@ -7,6 +7,7 @@ import json
 
 import pytest
 
+from core.registry import UnknownNameError
 from harness.backbones import make_backbone, weights
 from harness.backbones.weights import (
     KNOWN_WEIGHTS,
@@ -20,7 +21,6 @@ from harness.backbones.weights import (
     resolve_backbone_weights,
     resolve_weights,
 )
-from harness.registry import UnknownNameError
 
 
 @pytest.fixture(autouse=True)

@@ -4,6 +4,7 @@ import numpy as np
 from gymnasium import spaces
 
 from harness.agents import ShapedReplayBuffer
+from harness.shaping import shaped_reward
 
 
 def _filled(size=160, n_envs=4, steps=55, seed=0):
@@ -16,8 +17,8 @@ def _filled(size=160, n_envs=4, steps=55, seed=0):
         obs = rng.normal(size=(n_envs, 6))
         r_task = rng.normal(size=n_envs).astype(np.float32)
         shaped = r_task + 5.0
-        infos = [{"r_task": float(r)} for r in r_task]
-        buf.add(obs, obs + 1, rng.uniform(-1, 1, (n_envs, 2)), shaped, np.zeros(n_envs), infos)
+        buf.stage_parts(r_task, None)
+        buf.add(obs, obs + 1, rng.uniform(-1, 1, (n_envs, 2)), shaped, np.zeros(n_envs), [{}] * n_envs)
         log.append((obs.astype(np.float32), r_task))
     return buf, log
 
@@ -26,11 +27,16 @@ def r_vlm(obs):
     return np.tanh(obs[:, 0]) - 0.5 * obs[:, 1] ** 2
 
 
+def eq8(r, weight):
+    """The relabel reward of eq. (8) with r_VLM = ``r`` and weight ``weight``."""
+    return lambda obs, r_task, bonus: shaped_reward(r_task, np.asarray(r(obs), np.float32), weight, 1.0, bonus)
+
+
 def test_relabel_equals_fresh_computation_and_leaves_r_task():
     buf, log = _filled(size=160, steps=55)  # 160 transitions = 40 rows of 4 envs: wrapped around
     assert buf.full and buf.n_stored == 40 * 4
     task_before = buf.task_rewards.copy()
-    n = buf.relabel(r_vlm, weight=0.1)
+    n = buf.relabel(eq8(r_vlm, 0.1))
     assert n == 160
     np.testing.assert_array_equal(buf.task_rewards, task_before)
     # the slot for step k lives at row k % 40: check every surviving transition from the log
@@ -44,11 +50,11 @@ def test_relabel_equals_fresh_computation_and_leaves_r_task():
 
 def test_relabel_twice_does_not_accumulate():
     buf, _ = _filled(steps=10)
-    buf.relabel(r_vlm, 0.5)
+    buf.relabel(eq8(r_vlm, 0.5))
     first = buf.rewards[:10].copy()
-    buf.relabel(r_vlm, 0.5)
+    buf.relabel(eq8(r_vlm, 0.5))
     np.testing.assert_array_equal(buf.rewards[:10], first)
-    buf.relabel(lambda o: np.zeros(len(o)), 0.5)
+    buf.relabel(eq8(lambda o: np.zeros(len(o)), 0.5))
     np.testing.assert_array_equal(buf.rewards[:10], buf.task_rewards[:10])
 
 

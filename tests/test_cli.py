@@ -49,7 +49,7 @@ def test_list_shows_suites_tasks_methods_agents(capsys):
     assert len(lines) == 10 and lines[0].startswith("cw10/hammer")
     assert "a robot gripper pushing and closing a window" in out
     _, out, _ = run_cli(capsys, "list", "methods")
-    assert out.startswith("task-only")
+    assert out.startswith("mvr ")  # registration order: the report columns' (the paper's: MVR first)
     _, out, _ = run_cli(capsys, "list", "agents")
     assert "tqc" in out and "sac" in out
 
@@ -70,20 +70,21 @@ def test_help_documents_every_run_option(capsys):
         assert opt in out
 
 
-@pytest.mark.parametrize("method, variant, agent_line", [
-    ("roboclip", "original", "agent      ppo (sb3)"),
-    ("roboclip", "original+roboclip.ppo_n_steps=64", "agent      ppo (sb3)"),
-    ("task-only", None, "agent      tqc (sbx)"),
+@pytest.mark.parametrize("method, variant, label, agent_line", [
+    ("roboclip", "original", None, "agent      ppo (sb3)"),
+    ("roboclip", "original", "roboclip.ppo_n_steps=64", "agent      ppo (sb3)"),
+    ("task-only", None, None, "agent      tqc (sbx)"),
 ])
-def test_show_names_the_algorithm_the_run_trains(tmp_path, method, variant, agent_line):
+def test_show_names_the_algorithm_the_run_trains(tmp_path, method, variant, label, agent_line):
     from harness.config import resolve_config
     from harness.runs import RunDir
     from harness.show import show_one
+    from tasks import get_task
 
-    cfg = resolve_config({"method": method, "variant": variant, "task": "push", "steps": 1000,
+    cfg = resolve_config({"method": method, "variant": variant, "label": label, "task": "push", "steps": 1000,
                           "out": str(tmp_path)})
     run = RunDir(tmp_path / "run")
-    run.create(cfg, "test-env")
+    run.create(cfg, get_task(cfg.suite, cfg.task))
     text = show_one(run.path)
     assert agent_line in text, text
     assert "incomplete (no checkpoint yet)" in text and "0 / 1," in text

@@ -4,18 +4,8 @@ import json
 
 import pytest
 
-from harness.config import (
-    SMOKE_PRESET,
-    ConfigError,
-    RunConfig,
-    apply_overrides,
-    field_docs,
-    from_dict,
-    iter_keys,
-    parse_set_args,
-    resolve_config,
-    to_dict,
-)
+from core.config import ConfigError, apply_overrides, field_docs, parse_set_args, to_dict
+from harness.config import SMOKE_PRESET, RunConfig, all_keys, config_class, default_config, from_dict, resolve_config
 
 
 def test_defaults_equal_the_papers_hyperparameter_table():
@@ -46,7 +36,7 @@ def test_paper_budget_fills_steps_and_explicit_steps_mean_custom():
 
 
 def test_every_field_has_a_docstring():
-    missing = [key for key, _, _, doc in iter_keys() if not doc]
+    missing = [key for key, _, _, doc in all_keys() if not doc]
     assert missing == []
     assert "Transitions per gradient step" in field_docs(type(RunConfig().agent))["batch_size"]
 
@@ -70,14 +60,23 @@ def test_overrides_parse_to_the_field_types():
         ({"steps": "-5"}, "steps must be a positive number of environment steps, got -5"),
         ({"agent.train_every": "12"}, "agent.train_every (12) must be a multiple of env.n_envs (8)"),
         ({"vlm.device": "tpu"}, "vlm.device must be auto, cpu, cuda or cuda:N; got 'tpu'"),
-        ({"mvr.device": "gpu"}, "mvr.device must be auto, cpu, cuda or cuda:N; got 'gpu'"),
-        ({"mvr.segments_per_batch": "1"}, "mvr.segments_per_batch must be 0 (independent pairs) or >= 2, got 1"),
+        ({"method": "mvr", "mvr.device": "gpu"}, "mvr.device must be auto, cpu, cuda or cuda:N; got 'gpu'"),
+        ({"method": "mvr", "mvr.segments_per_batch": "1"},
+         "mvr.segments_per_batch must be 0 (independent pairs) or >= 2, got 1"),
+        ({"method": "mvr", "mvr.weight": "nan"}, "mvr.weight must be a finite number, got nan"),
+        ({"agent.tau": "inf"}, "agent.tau must be a finite number, got inf"),
+        ({"agent.ent_coef": "nan"}, "agent.ent_coef must be a positive finite float, got 'nan'"),
+        ({"steps": "inf"}, "steps='inf' is not valid; expected an integer"),
+        ({"mvr.weight": "0.5"}, "It belongs to method 'mvr''s section; this run's method is 'task-only'"),
+        ({"method": "mvr", "variant": "bogus"}, "unknown variant of method 'mvr' 'bogus'; valid variants of method"),
+        ({"method": "nope"}, "method='nope': unknown method 'nope'; valid methods: mvr, task-only"),
+        ({"label": "a/b"}, "label must be a non-empty name without '/'"),
         ({"budget": "huge"}, "budget='huge' is not valid; choose one of: paper, smoke, custom"),
         ({"agent.top_quantiles_to_drop_per_net": "50"}, "must be in [0, agent.n_quantiles=50)"),
     ],
 )
 def test_bad_values_name_the_key_and_the_valid_range(overrides, fragment):
-    with pytest.raises(ConfigError) as err:
+    with pytest.raises((ConfigError, KeyError)) as err:
         resolve_config(overrides, paper_budget=1000)
     assert fragment in str(err.value)
 
@@ -107,3 +106,17 @@ def test_config_file_toml_and_json(tmp_path):
 def test_to_dict_round_trips():
     cfg = resolve_config({"agent.net_arch": "8,8", "variant": "sparse", "steps": "100"})
     assert from_dict(to_dict(cfg)) == cfg
+
+
+def test_a_run_config_holds_only_its_methods_section():
+    assert not hasattr(default_config("task-only"), "mvr") and default_config("task-only").method_config is None
+    mvr = default_config("mvr")
+    assert mvr.method_config is mvr.mvr and mvr.mvr.weight == 0.1 and not hasattr(mvr, "vlm_rm")
+    assert config_class("mvr") is type(mvr) and issubclass(config_class("mvr"), RunConfig)
+    assert set(to_dict(resolve_config({"method": "vlm-rm"}))) >= {"vlm_rm", "agent", "label"}
+    assert "mvr" not in to_dict(resolve_config({"method": "vlm-rm"}))
+    # the state-model fields are one shared definition, the keys stay per method
+    keys = {k for k, *_ in all_keys()}
+    assert {"vlm_rm.lr", "roboclip.lr", "furl.lr", "furl.patience", "mvr.lr"} <= keys
+    docs = field_docs(type(resolve_config({"method": "vlm-rm"}).vlm_rm))
+    assert docs["lr"] == "AdamW learning rate of the state model."

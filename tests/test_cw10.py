@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import tasks
-from harness.rendering import SceneRenderer
+from core.rendering import SceneRenderer
 from tasks.metaworld.cw10 import CW10_PROMPTS
 
 CW10 = ["hammer", "push-wall", "faucet-close", "push-back", "stick-pull", "handle-press-side", "push",

@@ -5,13 +5,14 @@ import csv
 import numpy as np
 import pytest
 import torch
+from conftest import train_killed_then_resumed
 from gymnasium import spaces
 
-from harness.agents import ShapedReplayBuffer, set_action_hook
+from core.state_io import load_tree, save_tree
+from harness.agents import ShapedReplayBuffer
 from harness.config import resolve_config
 from harness.runs import RunDir, run_dir
-from harness.state_io import load_tree, save_tree
-from harness.training import TrainingSession, train
+from harness.training import TrainingSession
 from methods.base import Episode, Segment
 from methods.furl import Furl
 from methods.furl.buffers import EmbeddingBuffers, positive_mask
@@ -122,7 +123,7 @@ def _film(m, ep, stride=2):
         s = np.tanh(ep.observations[t, 0])
         segs.append(Segment(states=ep.observations[t:t + 1], view=m.view, embedding=np.array([s, np.sqrt(1 - s * s)]),
                             score=float(s), episode_index=ep.index, start=t))
-    m.on_segments(segs)
+    m.on_segments(ep, segs)
 
 
 def test_episodes_fill_positives_negatives_and_stop_the_relay_at_the_threshold():
@@ -165,7 +166,8 @@ def test_buffer_hook_recomputes_the_reward_of_each_sampled_transition():
     rng = np.random.default_rng(0)
     for _ in range(20):
         obs = rng.normal(size=(2, 3))
-        infos = [{"success": float(rng.integers(2)), "r_task": float(rng.normal())} for _ in range(2)]
+        infos = [{"success": float(rng.integers(2))} for _ in range(2)]
+        buf.stage_parts(rng.normal(size=2).astype(np.float32), None)
         buf.add(obs, obs + 100.0, np.zeros((2, 1)), np.full(2, 7.0), np.zeros(2), infos)
     buf.batch_reward = lambda o, no, r, s: 10 * s + r + 0 * no[:, 0]
     batch = buf.sample(40)
@@ -224,21 +226,20 @@ def test_relay_agent_acts_for_its_segments_and_a_killed_run_resumes_identically(
     cfg = resolve_config({**TINY, "out": str(tmp_path / "a")})
     spec = get_task("humanoid", "stand")
     run = RunDir(run_dir(cfg))
-    run.create(cfg, spec.env_version)
+    run.create(cfg, spec)
     run.write_eval([])
     session = TrainingSession(cfg, spec, run)
-    m, agent = session.method, session.agent
+    m, agent, relay = session.method, session.agent, session.relay
     log = []
-    hook = m._action_hook
+    choose = relay._choose
 
     def spy(obs, actions, buffer_actions):
         mask = m.schedule.relay_envs() if agent.num_timesteps >= agent.learning_starts else np.zeros(2, bool)
-        out = hook(obs, actions, buffer_actions)
+        out = choose(obs, actions, buffer_actions)
         log.append((mask, actions, out[0]))
         return out
 
-    agent._sample_action = type(agent)._sample_action.__get__(agent)  # drop the installed hook, wrap the spy
-    set_action_hook(agent, spy)
+    relay._choose = spy  # the installed hook calls relay._choose at every vector step
     session.learn()
     masks = np.array([e[0] for e in log])
     assert masks[:100].sum() == 0 and 0 < masks.sum() < masks.size  # nobody relays during warmup
@@ -246,24 +247,10 @@ def test_relay_agent_acts_for_its_segments_and_a_killed_run_resumes_identically(
         np.testing.assert_array_equal(after[~mask], before[~mask])  # the FuRL agent's own actions
         assert not np.any(np.all(after[mask] == before[mask], axis=-1))  # the relay agent's actions
     assert m.counts["relay_steps"] == int(masks.sum())
-    assert m.relay.agent._n_updates > 0 and m.counts["proj_updates"] > 0 and m.counts["embedder_fits"] > 0
-    assert m.relay.agent.replay_buffer.base is session.buffer  # one buffer for both agents
+    assert relay.n_updates > 0 and m.counts["proj_updates"] > 0 and m.counts["embedder_fits"] > 0
+    assert relay.agent.replay_buffer.base is session.buffer  # one buffer for both agents
 
-    class Killed(Exception):
-        pass
-
-    real = TrainingSession.checkpoint
-
-    def die_after_first(self, step):
-        real(self, step)
-        raise Killed
-
-    other = resolve_config({**TINY, "out": str(tmp_path / "b")})
-    monkeypatch.setattr(TrainingSession, "checkpoint", die_after_first)
-    with pytest.raises(Killed):
-        train(other, log=lambda *_: None)
-    monkeypatch.setattr(TrainingSession, "checkpoint", real)
-    resumed = train(other, log=lambda *_: None)
+    resumed = train_killed_then_resumed(resolve_config({**TINY, "out": str(tmp_path / "b")}), monkeypatch)
     assert resumed.status == "resumed"
     assert _eval_rows(run.path) == _eval_rows(resumed.path)
     a_dir, b_dir = run.path / "checkpoint", resumed.path / "checkpoint"
@@ -271,6 +258,6 @@ def test_relay_agent_acts_for_its_segments_and_a_killed_run_resumes_identically(
         for k in ("observations", "actions", "rewards", "successes"):
             np.testing.assert_array_equal(x[k], y[k])
     a, b = load_tree(a_dir / "method"), load_tree(b_dir / "method")
-    np.testing.assert_array_equal(a["relay"]["agent"], b["relay"]["agent"])
+    assert (a_dir / "relay.bin").read_bytes() == (b_dir / "relay.bin").read_bytes()
     np.testing.assert_array_equal(a["heads"]["model"]["image.0.weight"], b["heads"]["model"]["image.0.weight"])
     assert a["counts"] == b["counts"]

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import tasks
-from harness.registry import UnknownNameError
+from core.registry import UnknownNameError
 from tasks.humanoid import catalog, robot, scenes
 from tasks.humanoid.env import H1Env
 from tasks.humanoid.rewards import TASK_RULES

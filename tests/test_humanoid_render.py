@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import tasks
-from harness.rendering import SceneRenderer, capture_state
+from core.rendering import SceneRenderer, capture_state
 from tasks.humanoid.cameras import CAM_DEFAULT_OFFSET, humanoid_rig
 from tasks.humanoid.env import H1Env
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from harness.state_io import load_tree, save_tree
+from core.state_io import load_tree, save_tree
 from methods.mvr.data import ReferenceSet, SegmentDataset
 from methods.mvr.relevance import NumpyRelevance, RelevanceModel, matching_loss, regularisation_loss
 from methods.mvr.reward import TabulatedReward, direct_r_vlm

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from core.state_io import load_tree, save_tree
 from harness.config import resolve_config
 from harness.runs import RunDir
-from harness.state_io import load_tree, save_tree
 from harness.training import TrainingSession, train
 from methods.mvr import MVR
 from tasks import get_task
@@ -46,7 +46,7 @@ def test_relabeled_buffer_equals_fresh_reward_and_keeps_r_task(tmp_path):
                           "eval.every": 1000, "checkpoint.every": 1000, "out": str(tmp_path)})
     spec = get_task("cw10", "push")
     run = RunDir(tmp_path / "r")
-    run.create(cfg, spec.env_version)
+    run.create(cfg, spec)
     session = TrainingSession(cfg, spec, run)
     session.learn()
     method, buf = session.method, session.buffer
@@ -64,12 +64,13 @@ def test_method_state_survives_checkpoint_and_resume(tmp_path):
     spec = get_task("cw10", "push")
     a = MVR(cfg, spec)
     rng = np.random.default_rng(0)
-    from methods.base import Segment
+    from methods.base import Episode, Segment
 
     segs = [Segment(states=rng.normal(size=(64, 39)).astype(np.float32), view=v, embedding=np.array([1.0, 0.0]),
                     score=float(rng.normal()), episode_index=i, start=0)
             for i, v in enumerate(["az000", "az090", "az180", "az270"] * 6)]
-    a.on_segments(segs)
+    ep = Episode(0, 0, np.zeros((64, 39), np.float32), np.ones(64, np.float32), np.zeros(64, np.float32))
+    a.on_segments(ep, segs)
     a.update(cfg.mvr.update_every)
     save_tree(a.state_dict(), tmp_path / "m")
     b = MVR(cfg, spec)
@@ -81,8 +82,8 @@ def test_method_state_survives_checkpoint_and_resume(tmp_path):
     assert a.rng.integers(1 << 30) == b.rng.integers(1 << 30)
     assert a.next_update == b.next_update and a.updates == b.updates == 1
     # the optimiser continues identically
-    a.on_segments(segs[:8])
-    b.on_segments(segs[:8])
+    a.on_segments(ep, segs[:8])
+    b.on_segments(ep, segs[:8])
     a.update(2 * cfg.mvr.update_every)
     b.update(2 * cfg.mvr.update_every)
     np.testing.assert_allclose(a.reward(x), b.reward(x), atol=1e-6)

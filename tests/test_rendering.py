@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import tasks
-from harness import gl
-from harness.rendering import SceneRenderer, capture_state
+from core import gl
+from core.rendering import SceneRenderer, capture_state
 
 
 @pytest.mark.parametrize("key, views", [("cw10/hammer", ["az000", "corner2", "gripperPOV"]),

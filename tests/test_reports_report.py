@@ -10,9 +10,10 @@ from pathlib import Path
 import pytest
 
 from reports import (
+    Catalog,
+    MetaError,
     ReportCheckError,
     build_report,
-    builtin_task_info,
     check_runs,
     load_runs,
     long_table,
@@ -21,6 +22,38 @@ from reports import (
 
 HB_ENV = "humanoid h1 (harness tasks v0)"
 MW_ENV = "metaworld 3.1.1 (v3 envs, reward v2)"
+
+# Task facts as the harness writes them into meta.json's "task" entry (test data: reports import no tasks).
+HUMANOID_TASKS = ("walk", "run", "stair", "slide", "stand", "sit_simple", "sit_hard", "balance_simple", "balance_hard")
+HUMANOID_BARS = {"walk": 700.0, "run": 700.0, "stair": 700.0, "slide": 700.0, "stand": 800.0, "sit_simple": 750.0,
+                 "sit_hard": 750.0, "balance_simple": 800.0, "balance_hard": 800.0}
+CW10_TASKS = ("hammer", "push-wall", "faucet-close", "push-back", "stick-pull", "handle-press-side", "push",
+              "shelf-place", "window-close", "peg-unplug-side")
+# (title, order) as meta.json's "method" entry records them; in the paper's column order (MVR first)
+METHOD_FACTS = {"mvr": ("MVR", 0), "task-only": ("TQC", 1), "vlm-rm": ("VLM-RM", 2), "roboclip": ("RoboCLIP", 3),
+                "furl": ("FuRL", 4)}
+
+
+def task_entry(suite: str, task: str, env_version: str, **override: object) -> dict[str, object]:
+    """meta.json's "task" entry for a humanoid or cw10 task."""
+    if suite == "humanoid":
+        entry = {"title": "_".join(p[:1].upper() + p[1:] for p in task.split("_")), "domain": "humanoid",
+                 "group": "dynamic" if HUMANOID_TASKS.index(task) < 4 else "static", "suite_tasks": HUMANOID_TASKS,
+                 "metric": "return", "max_return": 1000.0, "success_bar": HUMANOID_BARS[task]}
+    else:
+        entry = {"title": task, "domain": "metaworld", "group": None, "suite_tasks": CW10_TASKS, "metric": "success",
+                 "max_return": None, "success_bar": None}
+    order = entry["suite_tasks"].index(task)  # type: ignore[union-attr]
+    return {"suite": suite, "name": task, "key": f"{suite}/{task}", "order": order, **entry,
+            "paper_budget": 10_000_000 if suite == "humanoid" else 1_000_000, "episode_steps": 1000,
+            "env_version": env_version, **override}
+
+
+def method_entry(method: str, variant: str | None, label: str | None = None) -> dict[str, object]:
+    """meta.json's "method" entry."""
+    title, order = METHOD_FACTS.get(method, (method, 99))
+    column = variant if not label else f"{variant or 'default'}+{label}"
+    return {"name": method, "title": title, "order": order, "variant": variant, "label": label, "column": column}
 
 
 def make_run(
@@ -39,16 +72,20 @@ def make_run(
     complete: bool = True,
     agent: str = "tqc",
     evals: list[tuple[int, float, float]] | None = None,
+    label: str | None = None,
+    task_facts: dict[str, object] | None = None,
+    method_facts: dict[str, object] | None = None,
 ) -> Path:
     """A run directory as the training loop writes it; eval.csv ramps up to ``final`` at ``steps``."""
-    d = root / suite / task / method / (variant or "") / f"seed{seed}"
+    entry = {**method_entry(method, variant, label), **(method_facts or {})}
+    d = root / suite / task / method / (entry["column"] or "") / f"seed{seed}"
     d.mkdir(parents=True)
-    cfg = {"suite": suite, "task": task, "method": method, "variant": variant, "seed": seed, "steps": steps,
-           "budget": budget, "agent": {"name": agent}, "backbone": None, "extra": {"ignored": True}}
+    cfg = {"suite": suite, "task": task, "method": method, "variant": variant, "label": label, "seed": seed,
+           "steps": steps, "budget": budget, "agent": {"name": agent}, "backbone": None, "extra": {"ignored": True}}
     (d / "config.json").write_text(json.dumps(cfg))
     env = env_version or (HB_ENV if suite == "humanoid" else MW_ENV)
-    meta = {"git_commit": "abc123", "versions": {"python": "3.11", "mujoco": "3.2"}, "env_version": env,
-            "machine": "test"}
+    meta = {"schema": 2, "git_commit": "abc123", "versions": {"python": "3.11", "mujoco": "3.2"}, "env_version": env,
+            "task": task_entry(suite, task, env, **(task_facts or {})), "method": entry, "machine": "test"}
     (d / "meta.json").write_text(json.dumps(meta))
     rows = evals if evals is not None else [(steps // 2, final / 2, 0.0), (steps, final, success)]
     lines = ["step,return_mean,return_std,success_rate,episodes,vlm_reward_mean"]
@@ -88,7 +125,7 @@ def test_load_runs_and_long_table(humanoid_runs: Path) -> None:
     (r.path / "checkpoints").mkdir()
     (r.path / "checkpoints" / "config.json").write_text("{}")  # inside a run: not a run of its own
     assert len(load_runs(humanoid_runs)) == 18
-    rows = long_table(runs, builtin_task_info)
+    rows = long_table(runs)
     assert len(rows) == 36
     row = next(x for x in rows if x["task"] == "walk" and x["label"] == "mvr" and x["seed"] == 0 and x["step"] == 1000)
     assert (row["score"], row["normalised"], row["return_std"], row["episodes"]) == (900.0, 0.9, 1.5, 10)
@@ -108,8 +145,7 @@ def test_run_score_last_row_at_step_and_summary(tmp_path: Path) -> None:
 
 def test_build_report_numbers(humanoid_runs: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
-    res = build_report(humanoid_runs, out, formats=("md", "latex", "csv", "png"), reps=500,
-                       task_info=builtin_task_info)
+    res = build_report(humanoid_runs, out, formats=("md", "latex", "csv", "png"), reps=500)
     assert res.problems == [] and res.runs == 18
     t = res.suites["humanoid"].table
     assert [c.key for c in t.columns] == ["mvr", "task-only"] and [c.title for c in t.columns] == ["MVR", "TQC"]
@@ -155,7 +191,7 @@ def test_cw10_success_table_and_references(tmp_path: Path) -> None:
     for seed, s in enumerate([1, 0, 1, 1, 0]):
         make_run(root, "cw10", "push", "mvr", seed, 10.0, success=s)
         make_run(root, "cw10", "push", "task-only", seed, 10.0, success=[0, 0, 0, 0, 1][seed])
-    res = build_report(root, None, with_references="paper", min_seeds=5, reps=200, task_info=builtin_task_info)
+    res = build_report(root, None, with_references="paper", min_seeds=5, reps=200)
     t = res.suites["cw10"].table
     assert t.cells[("push", "mvr")].text() == "0.60 ± 0.49"  # ddof=0 as the paper's 0.60 ± 0.49
     assert t.cells[("push", "task-only")].text() == "0.20 ± 0.40"
@@ -172,7 +208,7 @@ def test_check_passes_and_fails_on_too_few_seeds(humanoid_runs: Path) -> None:
     assert "humanoid/walk/mvr: 3 seed(s) (0, 1, 2), fewer than the 4 asked for" in problems
     assert len(problems) == 6  # 4 main cells and 2 ablation cells
     with pytest.raises(ReportCheckError, match="fewer than the 4 asked for"):
-        build_report(humanoid_runs, None, check=True, min_seeds=4, task_info=builtin_task_info)
+        build_report(humanoid_runs, None, check=True, min_seeds=4)
 
 
 def test_check_missing_cell_and_duplicate_seed(tmp_path: Path) -> None:
@@ -199,7 +235,7 @@ def test_check_mixed_env_versions_budgets_and_incomplete(tmp_path: Path) -> None
     assert "cw10/push/task-only mixes budgets: 'smoke, 200 steps' (seed 0); 'paper, 1000 steps' (seed 1)" in problems
     assert "cw10/hammer/mvr seed 0: incomplete (no summary.json); last evaluation at step 1000 of 1000" in problems
     assert len(problems) == 3
-    res = build_report(root, None, task_info=builtin_task_info, reps=100)  # without check: listed, not raised
+    res = build_report(root, None, reps=100)  # without check: listed, not raised
     assert "- cw10/push/mvr mixes env versions" in res.markdown
     assert check_runs(root, at_step=500, suites=["cw10"], tasks=["hammer"]) == []
     assert check_runs(root, at_step=2000, tasks=["hammer"]) == [
@@ -219,7 +255,7 @@ def test_at_step_selects_rows(tmp_path: Path) -> None:
     root = tmp_path / "runs"
     for seed in range(2):
         make_run(root, "humanoid", "stand", "mvr", seed, 900.0, evals=[(500, 100.0 * (seed + 1), 0), (1000, 900, 0)])
-    res = build_report(root, None, at_step=600, task_info=builtin_task_info, reps=100)
+    res = build_report(root, None, at_step=600, reps=100)
     cell = res.suites["humanoid"].table.cells[("stand", "mvr")]
     assert (cell.mean, cell.std, cell.step) == (150.0, 50.0, 500)
     assert "at or before step 600" in res.markdown
@@ -244,26 +280,64 @@ def test_clear_errors(tmp_path: Path) -> None:
     (bad / "config.json").write_text(json.dumps({"suite": "cw10", "task": "push"}))
     with pytest.raises(ValueError, match=r"config.json: missing key\(s\) method, seed, budget"):
         load_runs(root)
-    with pytest.raises(KeyError, match="no task facts for cw10 task 'pushh'; valid cw10 tasks: hammer, push-wall"):
-        builtin_task_info("cw10", "pushh")
+    (bad / "config.json").unlink()
+    bad.rmdir()
+    catalog = Catalog.from_runs(load_runs(root))
+    with pytest.raises(KeyError, match="no task facts for cw10/pushh: no run of it here; tasks with runs: cw10/push"):
+        catalog.info("cw10", "pushh")
 
 
-def test_default_task_info_prefers_the_tasks_registry(monkeypatch: pytest.MonkeyPatch) -> None:
-    from types import SimpleNamespace
+def test_task_facts_come_from_meta_json(tmp_path: Path) -> None:
+    """Bars, maxima, titles, groups and the suite's task order are the ones each run's meta.json recorded."""
+    root = tmp_path / "runs"
+    make_run(root, "humanoid", "walk", "mvr", 0, 680.0, task_facts={"success_bar": 650.0, "max_return": 800.0})
+    make_run(root, "humanoid", "stand", "mvr", 0, 680.0, task_facts={"title": "Standing"})
+    catalog = Catalog.from_runs(load_runs(root))
+    assert catalog.info("humanoid", "walk") == {"metric": "return", "max_return": 800.0, "success_bar": 650.0}
+    res = build_report(root, None, formats=("md", "latex"), reps=100)
+    t = res.suites["humanoid"].table
+    assert t.tasks == ["walk", "stand"] and t.groups == [["walk"], ["stand"]]  # dynamic, then static
+    assert t.cells[("walk", "mvr")].mark and not t.cells[("stand", "mvr")].mark  # 680 >= 650, < 800
+    assert "| Walk | **680.00 ± 0.00** ✓ | 650 / 800 |" in res.markdown
+    assert "| Standing | **680.00 ± 0.00** | 800 / 1000 |" in res.markdown
+    assert res.suites["humanoid"].aggregates["MVR"]["mean"].point == pytest.approx((680 / 800 + 680 / 1000) / 2)
+    # runs of one task that disagree on its facts are a check problem
+    make_run(root, "humanoid", "walk", "mvr", 1, 680.0)
+    (problem,) = check_runs(root)
+    assert problem.startswith("humanoid/walk: runs record different task facts: metric return, max_return 800.0, "
+                              "success_bar 650.0 (")
 
-    import reports.load as load
 
-    def fake_get_task(suite: str, task: str) -> SimpleNamespace:
-        if task != "walk":
-            raise KeyError(task)
-        return SimpleNamespace(metric="return", max_return=900.0, success_bar=650.0)
+def test_method_titles_and_column_order_come_from_meta_json(tmp_path: Path) -> None:
+    root = tmp_path / "runs"
+    for method, title, order in (("mvr", "MVR!", 5), ("toy", "Toy", 1), ("task-only", "TQC", 3)):
+        make_run(root, "cw10", "push", method, 0, 1.0, method_facts={"title": title, "order": order})
+    make_run(root, "cw10", "push", "task-only", 0, 1.0, agent="sac", variant=None, label="agent=sac",
+             method_facts={"title": "TQC", "order": 3})
+    make_run(root, "cw10", "push", "mvr", 0, 1.0, variant="views-2", label="w=0.5",
+             method_facts={"title": "MVR!", "order": 5})
+    t = build_report(root, None, reps=100).suites["cw10"]
+    assert [c.key for c in t.table.columns] == ["toy", "task-only", "mvr"]
+    assert [c.title for c in t.table.columns] == ["Toy", "TQC", "MVR!"]
+    assert [(c.key, c.title) for c in t.variants.columns] == [
+        ("task-only", "TQC"), ("mvr", "MVR!"),
+        ("task-only/default+agent=sac", "SAC (default+agent=sac)"),  # a method titled TQC, trained with SAC
+        ("mvr/views-2+w=0.5", "MVR! (views-2+w=0.5)")]
 
-    monkeypatch.setattr(load, "_tasks_get_task", lambda: fake_get_task)
-    assert load.default_task_info("humanoid", "walk") == {"metric": "return", "max_return": 900.0,
-                                                          "success_bar": 650.0}
-    assert load.default_task_info("humanoid", "stand")["success_bar"] == 800.0  # not registered: built-in
-    monkeypatch.setattr(load, "_tasks_get_task", lambda: None)  # tasks package not importable
-    assert load.default_task_info("cw10", "push") == {"metric": "success", "max_return": None, "success_bar": None}
+
+def test_runs_without_task_facts_fail_clearly(tmp_path: Path) -> None:
+    root = tmp_path / "runs"
+    d = make_run(root, "cw10", "push", "mvr", 0, 1.0)
+    meta = json.loads((d / "meta.json").read_text())
+    del meta["task"]
+    (d / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(MetaError, match=r"meta.json: no 'task' entry \(written before meta schema 2.*"
+                                         f"python -m harness.migrate {root}`") as err:
+        build_report(root, None)
+    assert str(d) in str(err.value) and "\n" not in str(err.value)
+    (d / "meta.json").unlink()
+    with pytest.raises(MetaError, match=f"{d}: no meta.json, so no task facts"):
+        load_runs(root)
 
 
 def test_requested_cells_are_checked_per_suite(tmp_path: Path) -> None:
@@ -283,3 +357,86 @@ def test_config_steps_left_to_budget_and_nested_backbone(tmp_path: Path) -> None
     (d / "config.json").write_text(json.dumps(cfg))
     (run,) = load_runs(tmp_path)
     assert (run.steps, run.backbone) == (4000, "viclip-l")  # steps from summary.json
+
+
+# ------------------------------------------------------------------ reports stand on core only
+
+REPORTS = Path(__file__).resolve().parent.parent / "reports"
+_BLOCKER = """
+import sys
+from importlib.abc import MetaPathFinder
+
+class Block(MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("tasks", "methods", "harness"):
+            raise ImportError(f"reports imported {name}")
+        return None
+
+sys.meta_path.insert(0, Block())
+from pathlib import Path
+from reports import build_report, check_runs
+
+root, out = Path(sys.argv[1]), Path(sys.argv[2])
+res = build_report(root, out, formats=("md", "latex", "csv", "png"), with_references="all", reps=50)
+assert check_runs(root, min_seeds=1) == [], check_runs(root, min_seeds=1)
+leaked = sorted(m for m in sys.modules if m.split(".")[0] in ("tasks", "methods", "harness"))
+assert not leaked, leaked
+print("ok", res.runs, len(res.paths))
+"""
+
+
+def test_reports_work_with_tasks_methods_and_harness_unimportable(humanoid_runs: Path, tmp_path: Path) -> None:
+    """A fresh interpreter that cannot import tasks, methods or harness still builds a full report from runs."""
+    import subprocess
+    import sys
+
+    make_run(humanoid_runs, "cw10", "push", "mvr", 0, 1.0, success=1.0)
+    proc = subprocess.run([sys.executable, "-c", _BLOCKER, str(humanoid_runs), str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=300, cwd=REPORTS.parent)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("ok 19 "), proc.stdout
+
+
+def _imports(path: Path) -> list[str]:
+    """Every module a file imports, at any depth (inside functions too); ``from a import b`` counts as ``a``."""
+    import ast
+
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            assert node.level == 0, f"{path}: relative import"
+            out.append(node.module or "")
+    return out
+
+
+def test_reports_import_only_stdlib_numpy_matplotlib_core_and_have_no_file_cycle() -> None:
+    import sys
+
+    files = {".".join(p.relative_to(REPORTS.parent).with_suffix("").parts).removesuffix(".__init__"): p
+             for p in REPORTS.rglob("*.py")}
+    allowed = {"numpy", "matplotlib", "core", "reports", "__future__"}
+    edges: dict[str, set[str]] = {}
+    for mod, path in files.items():
+        for name in _imports(path):
+            top = name.split(".")[0]
+            assert top in allowed or top in sys.stdlib_module_names, f"{path} imports {name}"
+            if top == "reports":
+                edges.setdefault(mod, set()).add(name)
+    # no cycle between files (``from reports import x`` is an edge to reports/__init__.py)
+    state: dict[str, int] = {}
+
+    def visit(mod: str, trail: list[str]) -> None:
+        if state.get(mod) == 1:
+            raise AssertionError("import cycle: " + " -> ".join(trail[trail.index(mod):] + [mod]))
+        if state.get(mod) == 2:
+            return
+        state[mod] = 1
+        for dep in sorted(edges.get(mod, ())):
+            visit(dep, trail + [mod])
+        state[mod] = 2
+
+    for mod in files:
+        visit(mod, [])

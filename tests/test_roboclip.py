@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
+from core.state_io import load_tree, save_tree
 from harness.agents import rollout_transitions
 from harness.config import resolve_config
 from harness.runs import RunDir
-from harness.state_io import load_tree, save_tree
+from harness.shaping import shaped_reward
 from harness.training import TrainingSession
 from harness.video import VideoScorer
 from methods.base import Episode, Segment
@@ -23,7 +24,7 @@ def _session(tmp_path, suite, task, **extra):
     cfg = resolve_config({**TINY, "suite": suite, "task": task, "out": str(tmp_path), **extra})
     spec = get_task(suite, task)
     run = RunDir(tmp_path / "r")
-    run.create(cfg, spec.env_version)
+    run.create(cfg, spec)
     run.write_eval([])
     session = TrainingSession(cfg, spec, run)
     ended = []
@@ -58,7 +59,7 @@ def test_bonus_is_added_once_at_the_last_transition_and_survives_relabels(tmp_pa
     final = buf.bonus[: buf.pos] != 0
     assert (buf.dones[: buf.pos][final] == 1).all()
     np.testing.assert_allclose(buf.rewards[: buf.pos], buf.task_rewards[: buf.pos] + expected, rtol=1e-6)
-    buf.relabel(lambda o: np.zeros(len(o)), 0.0)  # a relabel keeps the bonus, exactly once
+    buf.relabel(lambda o, r_task, bonus: shaped_reward(r_task, 0.0, 0.0, 1.0, bonus))  # keeps the bonus, once
     np.testing.assert_allclose(buf.rewards[: buf.pos], buf.task_rewards[: buf.pos] + expected, rtol=1e-6)
     assert run.read_eval()[-1]["step"] == 800
 
@@ -107,7 +108,7 @@ def _episode(i, rng, length=40):
 def _feed(m, ep, score):
     m.on_episode(ep)
     if m.wants_render(ep):
-        m.on_segments([Segment(states=ep.observations, view=m.view, embedding=np.array([score, 0.0]), score=score,
+        m.on_segments(ep, [Segment(states=ep.observations, view=m.view, embedding=np.array([score, 0.0]), score=score,
                                episode_index=ep.index)])
     return m.episode_bonus(ep)
 

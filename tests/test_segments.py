@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.rendering import CameraRig, CameraSpec, SceneRenderer, azimuth_views, capture_state
+from core.rendering import CameraRig, CameraSpec, SceneRenderer, azimuth_views, capture_state
 from harness.segments import (
     frame_indices,
     render_segment_frames,

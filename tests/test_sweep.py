@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 
 from harness.config import resolve_config
-from harness.runs import RunDir, atomic_write_json, base_variant, run_dir
+from harness.runs import RunDir, atomic_write_json, column_name, run_dir
 from harness.sweep import (
     GRIDS,
     Block,
@@ -108,21 +108,29 @@ def test_named_grids_share_runs_and_the_paper_grid_is_their_union():
     main = {r.id for r in expand(SweepSpec(blocks=GRIDS["main"].blocks), check_methods=False)}
     weight = expand(SweepSpec(blocks=GRIDS["weight"].blocks), check_methods=False)
     shared = [r for r in weight if r.id in main]
-    assert len(shared) == 4 * 3 and all(r.cfg.mvr.weight == 0.1 and r.cfg.variant is None for r in shared)
+    assert len(shared) == 4 * 3 and all(r.cfg.mvr.weight == 0.1 and r.cfg.variant is None and r.cfg.label is None
+                                        for r in shared)
     assert grid_names("paper") == tuple(GRIDS)
     with pytest.raises(SweepError, match="unknown grid 'mian'; named grids: main, components"):
         grid_names("mian")
 
 
-def test_value_axes_label_the_variant_so_run_dirs_never_collide(tmp_path):
+def _weight(cfg) -> float | None:
+    """The run's w, None for a method without a section (task-only has no w)."""
+    return getattr(getattr(cfg, "mvr", None), "weight", None)
+
+
+def test_value_axes_label_the_run_so_run_dirs_never_collide(tmp_path):
     runs = plan("--tasks", "stand", "--methods", "task-only,mvr", "--agents", "tqc,sac",
                 "--set", "mvr.weight=0.01,0.1", "--out", str(tmp_path))
-    got = sorted((r.cfg.method, r.cfg.variant or "", r.cfg.agent.name, r.cfg.mvr.weight) for r in runs)
+    got = sorted((r.cfg.method, r.cfg.variant, r.cfg.label or "", r.cfg.agent.name, _weight(r.cfg)) for r in runs)
     assert got == [
-        ("mvr", "", "tqc", 0.1), ("mvr", "default+agent=sac", "sac", 0.1),
-        ("mvr", "default+agent=sac+w=0.01", "sac", 0.01), ("mvr", "default+w=0.01", "tqc", 0.01),
-        ("task-only", "", "tqc", 0.1), ("task-only", "default+agent=sac", "sac", 0.1),  # w does not vary task-only
+        ("mvr", None, "", "tqc", 0.1), ("mvr", None, "agent=sac", "sac", 0.1),
+        ("mvr", None, "agent=sac+w=0.01", "sac", 0.01), ("mvr", None, "w=0.01", "tqc", 0.01),
+        ("task-only", None, "", "tqc", None), ("task-only", None, "agent=sac", "sac", None),  # task-only has no w
     ]
+    assert sorted(column_name(r.cfg.variant, r.cfg.label) or "" for r in runs) == [
+        "", "", "default+agent=sac", "default+agent=sac", "default+agent=sac+w=0.01", "default+w=0.01"]
     assert len({r.path for r in runs}) == len(runs)
     runs = plan("--tasks", "stand", "--methods", "task-only,mvr", "--agents", "sac", "--backbones", "synthetic",
                 "--seeds", "0")  # one value: a plain override, as `harness run --agent sac --backbone synthetic`
@@ -130,8 +138,12 @@ def test_value_axes_label_the_variant_so_run_dirs_never_collide(tmp_path):
     same = resolve_config({"suite": "humanoid", "task": "stand", "method": "mvr", "agent.name": "sac",
                            "vlm.backbone": "synthetic"}, paper_budget=10_000_000)
     assert runs[1].id == run_id(same)
-    assert base_variant("default+agent=sac+w=0.01") is None and base_variant("views-2+w=0.5") == "views-2"
-    assert base_variant("no-reg") == "no-reg" and base_variant(None) is None
+    plain, labelled = plan("--tasks", "stand", "--methods", "mvr", "--variants", "views-2", "--set",
+                           "mvr.weight=0.1,0.5", "--seeds", "0")  # the variant stays the method's own, the label apart
+    assert [(r.cfg.variant, r.cfg.label) for r in (plain, labelled)] == [("views-2", None), ("views-2", "w=0.5")]
+    assert labelled.path.parent.name == column_name("views-2", "w=0.5") == "views-2+w=0.5"
+    assert plain.path.parent.name == "views-2"
+    assert column_name("no-reg", None) == "no-reg" and column_name(None, None) is None
 
 
 def test_methods_see_the_base_variant_of_a_labelled_one():
@@ -139,12 +151,13 @@ def test_methods_see_the_base_variant_of_a_labelled_one():
     from harness.training import build_method
     from tasks import get_task
 
-    cfg = resolve_config({"suite": "cw10", "task": "push", "method": "mvr", "variant": "views-2+w=0.5",
+    cfg = resolve_config({"suite": "cw10", "task": "push", "method": "mvr", "variant": "views-2", "label": "w=0.5",
                           "mvr.weight": 0.5, "vlm.backbone": "synthetic"})
     method = build_method(cfg, get_task("cw10", "push"))
     assert method.cfg.variant == "views-2" and method.spec.n_views == 2 and method.weight == 0.5
     assert run_dir(cfg).parent.name == "views-2+w=0.5"
-    labelled = resolve_config({"method": "roboclip", "variant": "original+agent.gamma=0.9", "agent.gamma": 0.9})
+    labelled = resolve_config({"method": "roboclip", "variant": "original", "label": "agent.gamma=0.9",
+                               "agent.gamma": 0.9})
     assert agent_kind(labelled) == "ppo"
 
 
@@ -176,7 +189,7 @@ def test_two_ids_in_one_run_directory_fail_before_running():
 
 
 def test_unknown_names_fail_listing_the_valid_ones():
-    with pytest.raises(SweepError, match="not registered.*nope.*registered methods: task-only, mvr"):
+    with pytest.raises(SweepError, match="not registered.*nope.*registered methods: mvr, task-only"):
         plan("--tasks", "push", "--methods", "task-only,nope")
     with pytest.raises(SweepError, match="unknown task 'pushh'; valid tasks: .*cw10/push"):
         plan("--tasks", "pushh")
@@ -198,7 +211,8 @@ def test_cli_filters_narrow_a_named_grid(tmp_path):
     assert sorted((r.cfg.task, r.cfg.method) for r in runs) == [
         ("stand", "mvr"), ("stand", "task-only"), ("window-close", "mvr"), ("window-close", "task-only")]
     runs = plan("--grid", "weight", "--set", "mvr.weight=0.5", "--tasks", "run", "--seeds", "0")
-    assert [r.cfg.variant for r in runs] == ["default+w=0.5"]  # a filter of the axis, still labelled
+    assert [(r.cfg.variant, r.cfg.label) for r in runs] == [(None, "w=0.5")]  # a filter of the axis, still labelled
+    assert runs[0].path.parent.name == "default+w=0.5"
 
 
 def test_toml_spec_equals_the_same_grid_given_by_flags(tmp_path):
@@ -219,7 +233,8 @@ seeds = "0-1"
                       "synthetic", "--seeds", "0-1", "--steps", "20000", "--set", "agent.batch_size=64",
                       "--out", str(tmp_path / "runs"))
     assert [r.id for r in from_file] == [r.id for r in from_flags] and len(from_file) == 8
-    assert {r.cfg.variant for r in from_file} == {None} and {r.cfg.vlm.backbone for r in from_file} == {"synthetic"}
+    assert {(r.cfg.variant, r.cfg.label) for r in from_file} == {(None, None)}
+    assert {r.cfg.vlm.backbone for r in from_file} == {"synthetic"}
 
 
 def test_dry_run_lists_ids_tasks_methods_variants_seeds(tmp_path, capsys):
@@ -244,7 +259,9 @@ def test_status_reads_run_directories(tmp_path):
     store = StateStore.for_out(tmp_path)
     assert observe(run, store).state == "pending"
     rd = RunDir(run.path)
-    rd.create(run.cfg, "test")
+    from tasks import get_task
+
+    rd.create(run.cfg, get_task(run.cfg.suite, run.cfg.task))
     atomic_write_json(rd.summary_path, {"complete": True, "steps": 1600, "wall_time_s": 3.0,
                                         "final": {"success_rate": 0.5, "return_mean": 10.0}})
     s = observe(run, store)

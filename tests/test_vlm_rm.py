@@ -2,11 +2,11 @@
 
 import numpy as np
 
+from core.state_io import load_tree, save_tree
 from harness.config import resolve_config
 from harness.runs import RunDir
-from harness.state_io import load_tree, save_tree
 from harness.training import TrainingSession
-from methods.base import Segment
+from methods.base import Episode, Segment
 from methods.vlm_rm import VlmRm
 from methods.vlm_rm.reward import GoalBaselineReward
 from tasks import get_task
@@ -63,6 +63,11 @@ def _frames(rng, n_episodes=12, per=20):
     return segs
 
 
+def _ep(index=0):
+    """The episode handed to on_segments beside its segments (only its return and success enter diagnostics)."""
+    return Episode(index, 0, np.zeros((4, 39), np.float32), np.ones(4, np.float32), np.zeros(4, np.float32))
+
+
 def _method(cfg):
     m = VlmRm(cfg, get_task("cw10", "push"))
     m.set_prompt_embeddings(G, B)  # alpha 0.5 of the default config
@@ -75,7 +80,7 @@ def test_state_model_regresses_the_clip_reward_and_asks_for_a_relabel():
     assert m.view == "corner2" and m.segment_length == 1 and m.segment_stride == 8 and m.weight == 0.1
     rng = np.random.default_rng(0)
     segs = _frames(rng)
-    m.on_segments(segs)
+    m.on_segments(_ep(), segs)
     expected = m.clip_reward(np.stack([s.embedding for s in segs]))
     np.testing.assert_allclose(m.data.targets[: len(segs), 0], expected)
     assert m.update(999) is None  # not due
@@ -91,7 +96,7 @@ def test_state_model_regresses_the_clip_reward_and_asks_for_a_relabel():
 
 def test_too_few_frames_skips_the_fit():
     m = _method(_cfg(**{"vlm_rm.min_frames": 1000}))
-    m.on_segments(_frames(np.random.default_rng(1), 2, 5))
+    m.on_segments(_ep(), _frames(np.random.default_rng(1), 2, 5))
     report = m.update(1000)
     assert not report.reward_changed and report.metrics["skipped_too_few_frames"] == 1.0 and m.f is None
 
@@ -100,7 +105,7 @@ def test_state_survives_checkpoint_and_resume(tmp_path):
     cfg = _cfg(**{"vlm_rm.max_epochs": 5})
     a, b = _method(cfg), _method(cfg)
     rng = np.random.default_rng(2)
-    a.on_segments(_frames(rng))
+    a.on_segments(_ep(), _frames(rng))
     a.update(1000)
     save_tree(a.state_dict(), tmp_path / "m")
     b.load_state_dict(load_tree(tmp_path / "m"))
@@ -109,7 +114,7 @@ def test_state_survives_checkpoint_and_resume(tmp_path):
     assert (a.next_update, a.updates, len(a.data)) == (b.next_update, b.updates, len(b.data)) == (2000, 1, 240)
     more = _frames(rng, 4)
     for m in (a, b):  # the optimiser, the data and the generator continue identically
-        m.on_segments(more)
+        m.on_segments(_ep(1), more)
         m.update(2000)
     np.testing.assert_allclose(a.reward(x), b.reward(x), atol=1e-6)
 
@@ -124,7 +129,7 @@ def test_tiny_run_relabels_the_buffer_with_the_fitted_model(tmp_path):
         "vlm_rm.max_epochs": 5, "log.progress": False, "log.tensorboard": False, "out": str(tmp_path)})
     spec = get_task(suite, task)
     run = RunDir(tmp_path / "r")
-    run.create(cfg, spec.env_version)
+    run.create(cfg, spec)
     run.write_eval([])
     session = TrainingSession(cfg, spec, run)
     session.learn()

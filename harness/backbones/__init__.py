@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-from harness.registry import Registry, UnknownNameError
+from core.registry import Registry, UnknownNameError
 
 if TYPE_CHECKING:  # torch is imported only when a backbone is built, so listing stays fast
     from harness.backbones.base import VideoTextBackbone

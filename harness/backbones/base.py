@@ -16,17 +16,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from core.devices import select_device
 from harness.backbones.preprocessing import check_video_batch
-
-
-def select_device(device: str | torch.device = "cpu") -> torch.device:
-    """``"auto"`` picks CUDA when available, else CPU; anything else is passed to ``torch.device``."""
-    if str(device) == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    dev = torch.device(device)
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise RuntimeError(f"device {device!r} requested but CUDA is not available; use device='cpu' or 'auto'")
-    return dev
 
 
 def l2_normalize(x: np.ndarray, axis: int = -1) -> np.ndarray:

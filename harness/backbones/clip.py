@@ -25,23 +25,11 @@ import torch
 
 from harness.backbones.base import TorchBackbone
 from harness.backbones.checkpoint import load_checked, read_state_dict
+from harness.backbones.openclip import import_open_clip
 from harness.backbones.preprocessing import OPENAI_CLIP_MEAN, OPENAI_CLIP_STD, check_video_batch, clip_preprocess
 
 DEFAULT_CLIP = "clip:ViT-H-14/laion2b_s32b_b79k"
 POOLINGS = ("mean",)
-
-
-def import_open_clip() -> Any:
-    """``open_clip``, or an ImportError that says how to install it."""
-    try:
-        import open_clip
-    except ImportError as e:
-        raise ImportError(
-            f"clip:* backbones need open_clip and a torchvision matching your torch ({torch.__version__}): "
-            "pip install open-clip-torch torchvision (on CPU-only machines install torchvision from the same "
-            f"index as torch). Import failed with: {e}"
-        ) from e
-    return open_clip
 
 
 def _pretrained_preprocess(open_clip: Any, model_name: str, tag: str, model: torch.nn.Module) -> dict[str, Any]:

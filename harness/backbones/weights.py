@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from harness.registry import UnknownNameError
+from core.registry import UnknownNameError
 
 CACHE_ENV = "MVR_HARNESS_CACHE"
 APPROX_TOLERANCE = 0.10
@@ -282,7 +282,7 @@ def verify_file(path: Path, spec: WeightSpec) -> dict[str, Any]:
 
 def _clip_hub_repo(name: str) -> str:
     model, tag = parse_clip_name(name)
-    from harness.backbones.clip import import_open_clip
+    from harness.backbones.openclip import import_open_clip
 
     cfg = import_open_clip().get_pretrained_cfg(model, tag)
     repo = (cfg or {}).get("hf_hub", "").strip("/")

@@ -19,6 +19,8 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
+from methods.common import NumpyMLP
+
 
 def _head(in_dim: int, hidden: int, out_dim: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(in_dim, hidden), nn.ReLU(), nn.Linear(hidden, out_dim))
@@ -55,15 +57,11 @@ class NumpyHeads:
     """A frozen numpy copy of the heads with the text projection precomputed: reward(image_emb [B, D]) -> [B]."""
 
     def __init__(self, heads: ProjectionHeads, text_emb: np.ndarray) -> None:
-        self.layers = [(m.weight.detach().cpu().numpy().T.astype(np.float32).copy(),
-                        m.bias.detach().cpu().numpy().astype(np.float32).copy())
-                       for m in heads.image if isinstance(m, nn.Linear)]
+        self.image = NumpyMLP(heads.image)
         with torch.no_grad():
             t = heads.text(torch.from_numpy(np.asarray(text_emb, np.float32)[None]))[0].numpy()
         self.text = (t / max(float(np.linalg.norm(t)), 1e-8)).astype(np.float32)
 
     def reward(self, image_emb: np.ndarray) -> np.ndarray:
-        (w1, b1), (w2, b2) = self.layers
-        h = np.maximum(np.asarray(image_emb, np.float32) @ w1 + b1, 0.0)
-        p = h @ w2 + b2
+        p = self.image(image_emb)
         return ((p @ self.text) / np.maximum(np.linalg.norm(p, axis=-1), 1e-8)).astype(np.float32)

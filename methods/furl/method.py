@@ -32,11 +32,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from methods.base import Episode, RewardMethod, Segment, UpdateReport
+from methods.base import Episode, RelaySpec, RewardMethod, Segment, TextEncoder, UpdateReport
 from methods.common import (
     NumpyMLP,
     RegressionData,
-    RegressionFit,
     StateModel,
     fit_regression,
     load_torch_state,
@@ -46,7 +45,7 @@ from methods.common import (
 )
 from methods.furl.buffers import EmbeddingBuffers, positive_mask
 from methods.furl.heads import NumpyHeads, ProjectionHeads, loss_after_success, loss_before_success
-from methods.furl.relay import RelayAgent, RelaySchedule
+from methods.furl.relay import RelaySchedule
 
 DEFAULT_BACKBONE = "clip:RN50/openai"
 
@@ -60,24 +59,21 @@ class Furl(RewardMethod):
 
     def __init__(self, cfg: Any, task: Any) -> None:
         super().__init__(cfg, task)
-        f = cfg.furl
+        f = self.config
         self.backbone = cfg.vlm.backbone or DEFAULT_BACKBONE
         self.segment_stride = f.frame_stride
         self.view = single_view(task, f.view)
         self.sparse = f.task_reward == "sparse" or (f.task_reward == "auto" and task.metric == "success")
         self.rng = np.random.default_rng([cfg.seed, 0x46524C])
-        self.noise_rng = np.random.default_rng([cfg.seed, 0x52454C])
         self.frames = RegressionData(f.dataset_size)
         self.embeddings = EmbeddingBuffers(f.embed_buffer_size, lag=max(1, round(f.gap / f.frame_stride)))
         self.schedule = RelaySchedule(cfg.env.n_envs, f.relay_segments, self.rng) if f.relay else None
-        self.fit_settings = RegressionFit.of(f)
+        self.fit_settings = f
         self.text: np.ndarray | None = None
         self.heads: ProjectionHeads | None = None
         self.embedder: StateModel | None = None
         self._heads_np: NumpyHeads | None = None
         self._g: NumpyMLP | None = None
-        self.agent: Any = None
-        self.relay: RelayAgent | None = None
         self.next_update = f.update_every
         self.counts = {"positives": 0, "relay_steps": 0, "proj_updates": 0, "embedder_fits": 0, "episodes": 0}
         self.relay_stopped_at = -1
@@ -85,26 +81,25 @@ class Furl(RewardMethod):
         self._batch = [0.0, 0.0]  # running sum and count of sampled r_vlm
 
     # --- wiring ---
-    def setup(self, agent: Any, scorer: Any) -> None:
-        if scorer is not None:
-            text = scorer.text if scorer.text is not None else scorer.backbone.encode_text([self.task.prompt])[0]
-            self.set_text_embedding(text)
-        if agent is None:
-            return
-        from harness.agents import ShapedReplayBuffer, set_action_hook
+    def setup(self, encode_text: TextEncoder | None) -> None:
+        if encode_text is not None:
+            self.set_text_embedding(encode_text([self.task.prompt])[0])
 
-        if not isinstance(getattr(agent, "replay_buffer", None), ShapedReplayBuffer):
-            raise ValueError("FuRL needs an off-policy agent with the harness's replay buffer (tqc or sac)")
-        self.agent = agent
-        agent.replay_buffer.batch_reward = self.batch_reward
-        if self.schedule is not None:
-            self.relay = RelayAgent(agent, self.cfg, self.task_reward_batch, seed=self.cfg.seed + 7919)
-            set_action_hook(agent, self._action_hook)
+    def relay_spec(self) -> RelaySpec | None:
+        """Relay RL: a task-reward SAC agent (FuRL's settings) acting in the schedule's segments until the threshold."""
+        if self.schedule is None:
+            return None
+        f, n_envs = self.config, self.cfg.env.n_envs
+        overrides = {"name": "sac", "use_sde": False, "learning_rate_start": f.relay_lr,
+                     "learning_rate_end": f.relay_lr, "net_arch": tuple(f.relay_net_arch),
+                     "buffer_size": 2 * n_envs, "learning_starts": 0}
+        return RelaySpec(overrides, self.task_reward_batch, self._relay_acting, lambda: self.relay_active,
+                         noise=float(f.relay_noise), seed=self.cfg.seed + 7919)
 
     def set_text_embedding(self, text: np.ndarray) -> None:
         """The prompt's frozen embedding [D]; builds the heads and the state model for that width."""
         self.text = np.asarray(text, np.float32).reshape(-1)
-        f, dim = self.cfg.furl, len(self.text)
+        f, dim = self.config, len(self.text)
         with torch.random.fork_rng():  # deterministic weights without moving the global torch generator
             torch.manual_seed(self.cfg.seed)
             self.heads = ProjectionHeads(dim, f.proj_hidden, f.proj_dim)
@@ -130,7 +125,7 @@ class Furl(RewardMethod):
         v = self.reward(next_obs)
         self._batch[0] += float(v.sum())
         self._batch[1] += len(v)
-        return self.task_part(r_task, success) + self.cfg.furl.rho * v
+        return self.task_part(r_task, success) + self.config.rho * v
 
     def task_reward_batch(self, obs: np.ndarray, next_obs: np.ndarray, r_task: np.ndarray,
                           success: np.ndarray) -> np.ndarray:
@@ -138,18 +133,13 @@ class Furl(RewardMethod):
         return self.task_part(r_task, success)
 
     # --- relay ---
-    def _action_hook(self, obs: np.ndarray, actions: np.ndarray,
-                     buffer_actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        assert self.schedule is not None and self.relay is not None
-        warmup = self.agent.num_timesteps < self.agent.learning_starts  # random actions for everyone
-        mask = np.zeros(len(actions), bool) if warmup else self.schedule.relay_envs()
+    def _relay_acting(self, warmup: bool) -> np.ndarray:
+        """The envs the relay agent acts for at this vector step (none during warmup: all actions are random)."""
+        assert self.schedule is not None
+        mask = np.zeros(len(self.schedule.ep_step), bool) if warmup else self.schedule.relay_envs()
         self.schedule.advance()
-        if mask.any():
-            env_a, buf_a = self.relay.act(obs, self.noise_rng)
-            actions, buffer_actions = np.array(actions, copy=True), np.array(buffer_actions, copy=True)
-            actions[mask], buffer_actions[mask] = env_a[mask], buf_a[mask]
-            self.counts["relay_steps"] += int(mask.sum())
-        return actions, buffer_actions
+        self.counts["relay_steps"] += int(mask.sum())
+        return mask
 
     @property
     def relay_active(self) -> bool:
@@ -157,28 +147,25 @@ class Furl(RewardMethod):
 
     # --- data ---
     def wants_render(self, episode: Episode) -> list[str] | None:
-        return None if episode.index % self.cfg.furl.render_every else [self.view]
+        return None if episode.index % self.config.render_every else [self.view]
 
     def on_episode(self, episode: Episode) -> None:
-        self._last_episode = episode
         self.counts["episodes"] += 1
         self.counts["positives"] += int(positive_mask(episode.successes).sum())
         if self.schedule is not None:
             self.schedule.episode_end(episode.env_rank)
-            if self.schedule.active and self.counts["positives"] >= self.cfg.furl.relay_threshold:
+            if self.schedule.active and self.counts["positives"] >= self.config.relay_threshold:
                 self.schedule.active = False
                 self.relay_stopped_at = episode.end_step
 
-    def on_segments(self, segments: list[Segment]) -> None:
+    def on_segments(self, episode: Episode, segments: list[Segment]) -> None:
         if not segments:
             return
         emb = np.stack([s.embedding for s in segments]).astype(np.float32)
         steps = np.array([s.start for s in segments])
         index = segments[0].episode_index
         self.frames.add(np.stack([s.states[0] for s in segments]), emb, np.full(len(segments), index))
-        ep = getattr(self, "_last_episode", None)
-        if ep is None or ep.index != index:
-            return
+        ep = episode
         # the frame of state t shows the outcome of step t - 1 (FuRL embeds the frame after each step)
         pos = positive_mask(ep.successes)[np.maximum(steps - 1, 0)]
         if ep.successes.any():
@@ -190,7 +177,7 @@ class Furl(RewardMethod):
     def projection_step(self) -> float:
         """One Adam step of the heads on the loss of the current phase; returns the loss."""
         assert self.heads is not None and self.text is not None
-        f = self.cfg.furl
+        f = self.config
         text = torch.from_numpy(self.text)[None]
         if self.embeddings.ready():
             pos, lag, neg = (torch.from_numpy(x) for x in self.embeddings.sample(f.proj_batch_size, self.rng))
@@ -209,15 +196,13 @@ class Furl(RewardMethod):
         return float(loss.detach())
 
     def update(self, step: int) -> UpdateReport | None:
-        f = self.cfg.furl
+        f = self.config
         if step > self.cfg.agent.learning_starts:  # when the agents train (SB3: num_timesteps > learning_starts)
             if self.heads is not None and len(self.frames) >= 2:
                 with one_torch_thread():
                     for _ in range(f.proj_steps or self.cfg.agent.gradient_steps):
                         self.last_loss = self.projection_step()
                 self._heads_np = NumpyHeads(self.heads, self.text)  # type: ignore[arg-type]
-            if self.relay is not None and self.relay_active:
-                self.relay.train()
         if step < self.next_update:
             return None
         while self.next_update <= step:
@@ -245,7 +230,7 @@ class Furl(RewardMethod):
     def state_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
             "frames": self.frames.state_dict(), "embeddings": self.embeddings.state_dict(),
-            "rng": self.rng.bit_generator.state, "noise_rng": self.noise_rng.bit_generator.state,
+            "rng": self.rng.bit_generator.state,
             "next_update": self.next_update, "counts": dict(self.counts), "relay_stopped_at": self.relay_stopped_at,
             "last_loss": self.last_loss, "batch": list(self._batch), "fitted": self._g is not None,
         }
@@ -254,15 +239,12 @@ class Furl(RewardMethod):
                        embedder=torch_state(self.embedder, self.embedder_opt))
         if self.schedule is not None:
             out["schedule"] = self.schedule.state_dict()
-        if self.relay is not None:
-            out["relay"] = self.relay.state_dict()
         return out
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.frames.load_state_dict(state["frames"])
         self.embeddings.load_state_dict(state["embeddings"])
         self.rng.bit_generator.state = state["rng"]
-        self.noise_rng.bit_generator.state = state["noise_rng"]
         self.next_update = int(state["next_update"])
         self.counts = {k: int(v) for k, v in state["counts"].items()}
         self.relay_stopped_at = int(state["relay_stopped_at"])
@@ -278,5 +260,3 @@ class Furl(RewardMethod):
             self._g = NumpyMLP(self.embedder.net, normalize=True) if state["fitted"] else None
         if self.schedule is not None:
             self.schedule.load_state_dict(state["schedule"])
-        if self.relay is not None and "relay" in state:
-            self.relay.load_state_dict(state["relay"])

@@ -115,7 +115,7 @@ class ReferenceSet:
         return bool(changed)
 
     def flat_states(self) -> np.ndarray:
-        """All reference states [n * T, S] (the s' of eq. 8)."""
+        """All reference states [n * T, S] (the s' of eq. (9), ``eq:r_vlm``)."""
         if self.states is None:
             return np.zeros((0, 0), np.float32)
         return self.states.reshape(-1, self.states.shape[-1])

@@ -9,9 +9,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from harness.backbones.base import select_device
-from harness.config import ConfigError
+from core.config import ConfigError
+from core.devices import select_device
 from methods.base import Episode, RewardMethod, Segment, UpdateReport
+from methods.common import load_torch_state, pearson, torch_state
 from methods.mvr.data import ReferenceSet, SegmentDataset
 from methods.mvr.relevance import NumpyRelevance, RelevanceModel
 from methods.mvr.reward import TabulatedReward
@@ -65,13 +66,6 @@ def variant_spec(variant: str | None) -> VariantSpec:
     }[variant]
 
 
-def _pearson(x: list[float], y: list[float]) -> float:
-    a, b = np.asarray(x, np.float64), np.asarray(y, np.float64)
-    if len(a) < 3 or a.std() == 0 or b.std() == 0:
-        return float("nan")
-    return float(np.corrcoef(a, b)[0, 1])
-
-
 class MVR(RewardMethod):
     """State relevance learned from multi-view video comparisons; reward = log-likelihood against D_ref."""
 
@@ -80,7 +74,8 @@ class MVR(RewardMethod):
 
     def __init__(self, cfg: Any, task: Any) -> None:
         super().__init__(cfg, task)
-        m = cfg.mvr
+        m = self.config
+        self.segment_length, self.segment_stride = m.segment_length, m.segment_stride
         self.spec = variant_spec(cfg.variant)
         self.weight = m.weight
         self.task_reward_scale = self.spec.task_reward_scale
@@ -138,14 +133,13 @@ class MVR(RewardMethod):
 
     # --- data ---
     def wants_render(self, episode: Episode) -> list[str] | None:
-        if episode.index % self.cfg.mvr.render_every:
+        if episode.index % self.config.render_every:
             return None
         if self.spec.all_views:
             return list(self.views)
         return [self.views[int(self.rng.integers(len(self.views)))]]
 
     def on_episode(self, episode: Episode) -> None:
-        self._last_episode = episode
         if self.f is None:
             return
         r = self.reward(episode.observations)
@@ -154,7 +148,7 @@ class MVR(RewardMethod):
         self._fresh["ret"].append(episode.task_return)
         self._fresh["succ"].append(float(episode.successes[-1]) if len(episode.successes) else 0.0)
 
-    def on_segments(self, segments: list[Segment]) -> None:
+    def on_segments(self, episode: Episode, segments: list[Segment]) -> None:
         if not segments:
             return
         states = np.stack([s.states for s in segments])
@@ -163,20 +157,18 @@ class MVR(RewardMethod):
         self.dataset.add(states, view_ids, np.stack([s.embedding for s in segments]),
                          np.array([s.score for s in segments], np.float32), seq)
         self.reference.update(states, np.array([s.score for s in segments]), seq)
-        ep = getattr(self, "_last_episode", None)
-        if ep is not None and ep.index == segments[0].episode_index:
-            self.note_scored_episode(ep, segments)
+        self.note_scored_episode(episode, segments)
 
     # --- learning ---
     def update(self, step: int) -> UpdateReport | None:
         if step < self.next_update:
             return None
         while self.next_update <= step:
-            self.next_update += self.cfg.mvr.update_every
+            self.next_update += self.config.update_every
         metrics: dict[str, float] = {"dataset_size": float(len(self.dataset)),
                                      "reference_size": float(len(self.reference))}
         metrics.update(self._diagnostics_since_last())
-        if len(self.dataset) < self.cfg.mvr.min_segments:
+        if len(self.dataset) < self.config.min_segments:
             metrics["skipped_too_few_segments"] = 1.0
             return UpdateReport(step, reward_changed=False, metrics=metrics)
         t0 = time.perf_counter()
@@ -194,18 +186,18 @@ class MVR(RewardMethod):
         """Export f to numpy and recompute the reference set's f values and the r_VLM table."""
         self.f = NumpyRelevance(self.model)
         if len(self.reference):
-            self.table = TabulatedReward(self.f(self.reference.flat_states()), self.cfg.mvr.table_points)
+            self.table = TabulatedReward(self.f(self.reference.flat_states()), self.config.table_points)
 
     def _diagnostics_since_last(self) -> dict[str, float]:
         out: dict[str, float] = {}
         fr, sc = self._fresh, self._scored
         if fr["abs_r"]:
             out["fresh_abs_r_vlm"] = float(np.mean(fr["abs_r"]))
-            out["corr_f_return"] = _pearson(fr["f"], fr["ret"])
-            out["corr_f_success"] = _pearson(fr["f"], fr["succ"])
+            out["corr_f_return"] = pearson(fr["f"], fr["ret"])
+            out["corr_f_success"] = pearson(fr["f"], fr["succ"])
         if sc["psi"]:
-            out["corr_psi_return"] = _pearson(sc["psi"], sc["ret"])
-            out["corr_psi_success"] = _pearson(sc["psi"], sc["succ"])
+            out["corr_psi_return"] = pearson(sc["psi"], sc["ret"])
+            out["corr_psi_success"] = pearson(sc["psi"], sc["succ"])
         self._fresh = {k: [] for k in fr}
         self._scored = {k: [] for k in sc}
         return out
@@ -223,14 +215,8 @@ class MVR(RewardMethod):
 
     # --- checkpoint ---
     def state_dict(self) -> dict[str, Any]:
-        opt = self.optimizer.state_dict()
         return {
-            "model": {k: v.detach().cpu().numpy() for k, v in self.model.state_dict().items()},
-            "optimizer": {
-                "state": {str(k): {n: (t.detach().cpu().numpy() if torch.is_tensor(t) else t) for n, t in v.items()}
-                          for k, v in opt["state"].items()},
-                "param_groups": opt["param_groups"],
-            },
+            **torch_state(self.model, self.optimizer),
             "dataset": self.dataset.state_dict(),
             "reference": self.reference.state_dict(),
             "rng": self.rng.bit_generator.state,
@@ -242,13 +228,7 @@ class MVR(RewardMethod):
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.model.load_state_dict({k: torch.from_numpy(np.asarray(v)) for k, v in state["model"].items()})
-        opt = state["optimizer"]
-        self.optimizer.load_state_dict({
-            "state": {int(k): {n: (torch.from_numpy(np.asarray(t)) if isinstance(t, np.ndarray) else t)
-                               for n, t in v.items()} for k, v in opt["state"].items()},
-            "param_groups": opt["param_groups"],
-        })
+        load_torch_state(self.model, self.optimizer, state)
         self.dataset.load_state_dict(state["dataset"])
         self.reference.load_state_dict(state["reference"])
         self.rng.bit_generator.state = state["rng"]

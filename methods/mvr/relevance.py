@@ -12,6 +12,8 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
+from methods.common import NumpyMLP
+
 
 class RelevanceModel(nn.Module):
     """f(s) = <normalize(g_rel), normalize(g_state(s))>, with optional attention pooling over a segment."""
@@ -51,7 +53,7 @@ class RelevanceModel(nn.Module):
 
 def matching_loss(f_i: torch.Tensor, f_j: torch.Tensor, psi_i: torch.Tensor, psi_j: torch.Tensor,
                   score_scale: float = 1.0) -> torch.Tensor:
-    """Eq. 3: cross-entropy of h_state = sigma(f_i - f_j) against the soft target h_vid = sigma(psi_i - psi_j).
+    """Eq. (3) (``eq:matching``): cross-entropy of h_state = sigma(f_i - f_j) against h_vid = sigma(psi_i - psi_j).
 
     ``f_*`` are the segments' mean relevances; ``score_scale`` multiplies psi differences (1 in the paper).
     Computed with log-sigmoids for stability: -h log sigma(d) - (1 - h) log sigma(-d).
@@ -63,7 +65,7 @@ def matching_loss(f_i: torch.Tensor, f_j: torch.Tensor, psi_i: torch.Tensor, psi
 
 def regularisation_loss(vid_i: torch.Tensor, vid_j: torch.Tensor, gbar_i: torch.Tensor,
                         gbar_j: torch.Tensor) -> torch.Tensor:
-    """Eq. 4: | cos(video_i, video_j) - <g-bar_i, g-bar_j> | averaged over pairs (video embeddings normalised)."""
+    """Eq. (4) (``eq:reg``): | cos(video_i, video_j) - <g-bar_i, g-bar_j> | over pairs (video embeddings normalised)."""
     psi = (F.normalize(vid_i, dim=-1) * F.normalize(vid_j, dim=-1)).sum(-1)
     return (psi - (gbar_i * gbar_j).sum(-1)).abs().mean()
 
@@ -77,20 +79,11 @@ class NumpyRelevance:
     """A frozen numpy copy of a RelevanceModel's f, for cheap per-step and relabeling evaluation."""
 
     def __init__(self, model: RelevanceModel) -> None:
-        lin1, lin2 = model.g_state[0], model.g_state[2]
-        self.w1 = lin1.weight.detach().cpu().numpy().T.astype(np.float32).copy()
-        self.b1 = lin1.bias.detach().cpu().numpy().astype(np.float32).copy()
-        self.w2 = lin2.weight.detach().cpu().numpy().T.astype(np.float32).copy()
-        self.b2 = lin2.bias.detach().cpu().numpy().astype(np.float32).copy()
+        self.g_state = NumpyMLP(model.g_state)
         p = model.g_rel.detach().cpu().numpy()[0].astype(np.float64)
         self.p = (p / np.linalg.norm(p)).astype(np.float32)
 
     def __call__(self, states: np.ndarray) -> np.ndarray:
-        x = np.asarray(states, dtype=np.float32)
-        h = x @ self.w1
-        h += self.b1
-        np.maximum(h, 0.0, out=h)
-        e = h @ self.w2
-        e += self.b2
+        e = self.g_state(states)
         norm = np.sqrt(np.einsum("ij,ij->i", e, e, dtype=np.float32))
         return (e @ self.p) / np.maximum(norm, 1e-12)

@@ -1,4 +1,4 @@
-"""r_VLM(s) = mean over reference states s' of log sigma(f(s) - f(s')) (paper eq. 8), tabulated.
+"""r_VLM(s) = mean over reference states s' of log sigma(f(s) - f(s')) (paper eq. (9), ``eq:r_vlm``), tabulated.
 
 f is a scalar in [-1, 1], so r_VLM = G(f(s)) with G(a) = mean_j log sigma(a - f_j), a smooth increasing
 function of one variable. G is evaluated exactly on a uniform grid once per update and linearly

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from harness.backbones.base import select_device
+from core.devices import select_device
 from methods.common import one_torch_thread, settings_from
 from methods.mvr.data import SegmentDataset
 from methods.mvr.relevance import RelevanceModel, direct_loss, matching_loss, regularisation_loss
@@ -74,8 +74,13 @@ def steps_per_epoch(n_train: int, s: FitSettings) -> int:
     return max(1, min(s.pairs_per_epoch // s.batch_pairs, -(-distinct // max(per_step, 1))))
 
 
-def _batch_loss(model: RelevanceModel, seg: torch.Tensor, emb: torch.Tensor, psi: torch.Tensor,
-                i: np.ndarray, j: np.ndarray, s: FitSettings) -> tuple[torch.Tensor, dict[str, float]]:
+def relevance_loss(model: RelevanceModel, seg: torch.Tensor, emb: torch.Tensor, psi: torch.Tensor,
+                   i: np.ndarray, j: np.ndarray, s: FitSettings) -> tuple[torch.Tensor, dict[str, float]]:
+    """Eq. (5) (``eq:total``): L_rel = L_matching + L_reg over the pairs (i[k], j[k]) of a batch of segments.
+
+    ``seg`` [N, T, S] states, ``emb`` [N, D] video embeddings, ``psi`` [N] scores; returns the loss and its
+    terms. ``s.use_reg = False`` drops L_reg (no-reg); ``s.objective = "direct"`` regresses f on psi instead.
+    """
     uniq, inv = np.unique(np.concatenate([i, j]), return_inverse=True)
     f, gbar = model.segment_summary(seg[uniq])
     fi, fj = f[inv[: len(i)]], f[inv[len(i):]]
@@ -143,7 +148,7 @@ def _fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentD
                 i, j = segment_batch_pairs(len(train_idx), s.segments_per_batch, rng)
             else:
                 i, j = sample_pairs(len(train_idx), s.batch_pairs, rng)
-            loss, last_terms = _batch_loss(model, seg_tr, emb_tr, psi_tr, i, j, s)
+            loss, last_terms = relevance_loss(model, seg_tr, emb_tr, psi_tr, i, j, s)
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -151,7 +156,7 @@ def _fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentD
             continue
         model.train(False)
         with torch.no_grad():
-            vloss, _ = _batch_loss(model, *val, *val_pairs, s)  # type: ignore[misc]
+            vloss, _ = relevance_loss(model, *val, *val_pairs, s)  # type: ignore[misc]
         history.append(float(vloss))
         if float(vloss) < best[0] - 1e-6:
             best, bad = (float(vloss), copy.deepcopy(model.state_dict()), epoch), 0

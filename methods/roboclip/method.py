@@ -31,11 +31,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from methods.base import Episode, RewardMethod, Segment, UpdateReport
+from methods.base import AgentSpec, Episode, RewardMethod, Segment, UpdateReport
 from methods.common import (
     NumpyMLP,
     RegressionData,
-    RegressionFit,
     StateModel,
     fit_regression,
     load_torch_state,
@@ -49,6 +48,17 @@ ADAPTED_BACKBONE = "viclip-l"
 ORIGINAL_BACKBONE = "s3d-howto100m"
 
 
+def roboclip_agent(variant: str | None, section: Any, n_envs: int) -> AgentSpec | None:
+    """``original`` trains SB3 PPO with the repository's settings (from the ``roboclip.ppo_*`` keys); else None."""
+    if variant != "original":
+        return None
+    r = section
+    options = {"n_steps": r.ppo_n_steps, "batch_size": r.ppo_batch_size or r.ppo_n_steps * n_envs,
+               "n_epochs": r.ppo_n_epochs, "ent_coef": r.ppo_ent_coef, "learning_rate": r.ppo_learning_rate,
+               "policy_kwargs": {"net_arch": list(r.ppo_net_arch)}}
+    return AgentSpec("ppo", options, rollout_transitions=r.ppo_n_steps * n_envs)
+
+
 class RoboClip(RewardMethod):
     """End-of-episode video-text similarity added to the final transition's reward."""
 
@@ -58,7 +68,7 @@ class RoboClip(RewardMethod):
 
     def __init__(self, cfg: Any, task: Any) -> None:
         super().__init__(cfg, task)
-        r = cfg.roboclip
+        r = self.config
         variant = cfg.variant or "adapted"
         if variant not in ROBOCLIP_VARIANTS:
             raise ValueError(f"unknown RoboCLIP variant {variant!r}; valid: {', '.join(ROBOCLIP_VARIANTS)}")
@@ -75,7 +85,7 @@ class RoboClip(RewardMethod):
         torch.manual_seed(cfg.seed)
         self.model = StateModel(task.obs_dim, r.hidden, 1)
         self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=r.lr, weight_decay=r.weight_decay)
-        self.fit_settings = RegressionFit.of(r)
+        self.fit_settings = r
         self.data = RegressionData(r.dataset_size)
         self.f: NumpyMLP | None = None
         self.next_update = r.update_every
@@ -88,15 +98,15 @@ class RoboClip(RewardMethod):
         return np.zeros(len(states), np.float32)
 
     def wants_render(self, episode: Episode) -> list[str] | None:
-        return None if episode.index % self.cfg.roboclip.render_every else [self.view]
+        return None if episode.index % self.config.render_every else [self.view]
 
-    def on_segments(self, segments: list[Segment]) -> None:
+    def on_segments(self, episode: Episode, segments: list[Segment]) -> None:
         if not segments:
             return
         seg = segments[0]  # the whole episode is one clip
         self._similarity[seg.episode_index] = seg.score
-        if self.cfg.roboclip.render_every > 1:
-            states = seg.states[:: self.cfg.roboclip.model_stride]
+        if self.config.render_every > 1:
+            states = seg.states[:: self.config.model_stride]
             self.data.add(states, np.full(len(states), seg.score, np.float32),
                           np.full(len(states), seg.episode_index))
 
@@ -124,12 +134,12 @@ class RoboClip(RewardMethod):
 
     def wants_render_index(self, index: int) -> bool:
         """Whether episode ``index`` is filmed (every ``render_every``-th)."""
-        return index % self.cfg.roboclip.render_every == 0
+        return index % self.config.render_every == 0
 
     def update(self, step: int) -> UpdateReport | None:
         if step < self.next_update:
             return None
-        r = self.cfg.roboclip
+        r = self.config
         while self.next_update <= step:
             self.next_update += r.update_every
         metrics: dict[str, float] = {k: float(v) for k, v in self.counts.items()}

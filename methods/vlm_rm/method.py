@@ -18,11 +18,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from methods.base import Episode, RewardMethod, Segment, UpdateReport
+from methods.base import Episode, RewardMethod, Segment, TextEncoder, UpdateReport
 from methods.common import (
     NumpyMLP,
     RegressionData,
-    RegressionFit,
     StateModel,
     fit_regression,
     load_torch_state,
@@ -49,7 +48,7 @@ class VlmRm(RewardMethod):
 
     def __init__(self, cfg: Any, task: Any) -> None:
         super().__init__(cfg, task)
-        c = cfg.vlm_rm
+        c = self.config
         if cfg.variant not in (None, *VLM_RM_VARIANTS):
             raise ValueError(f"unknown VLM-RM variant {cfg.variant!r}; valid: {', '.join(VLM_RM_VARIANTS)}")
         self.weight = c.weight
@@ -63,7 +62,7 @@ class VlmRm(RewardMethod):
         torch.manual_seed(cfg.seed)
         self.model = StateModel(task.obs_dim, c.hidden, 1)
         self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=c.lr, weight_decay=c.weight_decay)
-        self.fit_settings = RegressionFit.of(c)
+        self.fit_settings = c
         self.data = RegressionData(c.dataset_size)
         self.clip_reward: GoalBaselineReward | None = None
         self.f: NumpyMLP | None = None
@@ -71,14 +70,13 @@ class VlmRm(RewardMethod):
         self.updates = 0
         self._scored: dict[str, list[float]] = {"r": [], "ret": [], "succ": []}
 
-    def setup(self, agent: Any, scorer: Any) -> None:
-        if scorer is not None:
-            enc = scorer.backbone.encode_text
-            self.set_prompt_embeddings(enc(self.target_prompts), enc(self.baseline_prompts))
+    def setup(self, encode_text: TextEncoder | None) -> None:
+        if encode_text is not None:
+            self.set_prompt_embeddings(encode_text(self.target_prompts), encode_text(self.baseline_prompts))
 
     def set_prompt_embeddings(self, target: np.ndarray, baseline: np.ndarray) -> None:
         """Build R from the target and baseline prompt embeddings [N, D] (the harness does this from the scorer)."""
-        self.clip_reward = GoalBaselineReward(target, baseline, self.cfg.vlm_rm.alpha)
+        self.clip_reward = GoalBaselineReward(target, baseline, self.config.alpha)
 
     # --- reward ---
     def reward(self, states: np.ndarray) -> np.ndarray:
@@ -88,12 +86,9 @@ class VlmRm(RewardMethod):
 
     # --- data ---
     def wants_render(self, episode: Episode) -> list[str] | None:
-        return None if episode.index % self.cfg.vlm_rm.render_every else [self.view]
+        return None if episode.index % self.config.render_every else [self.view]
 
-    def on_episode(self, episode: Episode) -> None:
-        self._last_episode = episode
-
-    def on_segments(self, segments: list[Segment]) -> None:
+    def on_segments(self, episode: Episode, segments: list[Segment]) -> None:
         if not segments:
             return
         if self.clip_reward is None:
@@ -101,17 +96,15 @@ class VlmRm(RewardMethod):
         r = self.clip_reward(np.stack([s.embedding for s in segments]))
         states = np.stack([s.states[0] for s in segments])  # one-frame segments: the filmed state
         self.data.add(states, r, np.array([s.episode_index for s in segments]))
-        ep = getattr(self, "_last_episode", None)
-        if ep is not None and ep.index == segments[0].episode_index:
-            self._scored["r"].append(float(r.mean()))
-            self._scored["ret"].append(ep.task_return)
-            self._scored["succ"].append(float(ep.successes[-1]) if len(ep.successes) else 0.0)
+        self._scored["r"].append(float(r.mean()))
+        self._scored["ret"].append(episode.task_return)
+        self._scored["succ"].append(float(episode.successes[-1]) if len(episode.successes) else 0.0)
 
     # --- learning ---
     def update(self, step: int) -> UpdateReport | None:
         if step < self.next_update:
             return None
-        c = self.cfg.vlm_rm
+        c = self.config
         while self.next_update <= step:
             self.next_update += c.update_every
         metrics: dict[str, float] = {"dataset_size": float(len(self.data))}

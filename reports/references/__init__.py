@@ -3,7 +3,10 @@
 Each ``*.json`` file here is one transcribed table with its source, environment version and whether it is
 strictly comparable with our runs. Cells keep the printed text (``"576.59 ± 371.0"``) so the precision of
 the source survives; the loader turns them into floats plus decimals. Rows are always tasks (our task
-names), columns methods, whatever the source's orientation (``transposed_in_source`` says so).
+names), columns methods, whatever the source's orientation (``transposed_in_source`` says so). A table
+carries the task facts its own rendering needs: a row's ``title`` (``Sit_Simple``), ``success_bar`` and
+``max_return`` where the source prints them, and ``groups`` (task lists ruled apart in LaTeX, as Table 1's
+dynamic and static tasks); nothing here asks the ``tasks`` package.
 """
 
 from __future__ import annotations
@@ -16,7 +19,6 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from reports.load import TASK_GROUPS, TASK_ORDER
 from reports.tables import Cell, Column, ResultTable, copy_table, finalize
 
 REFERENCE_DIR = Path(__file__).parent
@@ -78,6 +80,10 @@ class ReferenceTable:
     columns: list[RefColumn]
     rows: dict[str, list[Cell | None]]
     row_facts: dict[str, dict[str, float | None]]
+    titles: dict[str, str] = field(default_factory=dict)
+    """Row title per task as the source prints it (``Sit_Simple``); tasks without one show their name."""
+    groups: list[list[str]] | None = None
+    """Task groups ruled apart in LaTeX (Table 1: dynamic, static), or None."""
     summary_rows: list[tuple[str, list[Cell | None]]] = field(default_factory=list)
     printed_average_rank: list[str] | None = None
     tex_label: str | None = None
@@ -135,6 +141,7 @@ def _read(path: Path) -> ReferenceTable:
     ) for c in d["columns"]]
     rows: dict[str, list[Cell | None]] = {}
     facts: dict[str, dict[str, float | None]] = {}
+    titles: dict[str, str] = {}
     extras: dict[tuple[str, str], dict[str, Any]] = {}
     for r in d["rows"]:
         task = r["task"]
@@ -148,13 +155,16 @@ def _read(path: Path) -> ReferenceTable:
                 extras[(task, col.key)] = extra
         rows[task] = cells
         facts[task] = {"success_bar": r.get("success_bar"), "max_return": r.get("max_return")}
+        if r.get("title"):
+            titles[task] = str(r["title"])
     summary = [(s["title"], [parse_cell(raw, f"{where} {s['title']}")[0] for raw in s["cells"]])
                for s in d.get("summary_rows", [])]
     return ReferenceTable(
         id=d["id"], title=d["title"], source=d["source"], env_version=d["env_version"], suite=d["suite"],
         metric=d["metric"], steps=d.get("steps"), seeds=d.get("seeds"), statistic=d["statistic"],
         comparable=bool(d["comparable"]), notes=list(d.get("notes", [])), bold_best=bool(d["bold_best"]),
-        marks=bool(d["marks"]), rank=bool(d["rank"]), columns=columns, rows=rows, row_facts=facts,
+        marks=bool(d["marks"]), rank=bool(d["rank"]), columns=columns, rows=rows, row_facts=facts, titles=titles,
+        groups=[list(g) for g in d["groups"]] if d.get("groups") else None,
         summary_rows=summary, printed_average_rank=d.get("printed_average_rank"), tex_label=d.get("tex_label"),
         transposed_in_source=bool(d.get("transposed_in_source", False)), extras=extras,
     )
@@ -201,9 +211,7 @@ def reference_table(ref: ReferenceTable | str) -> ResultTable:
     cells = {(t, c.key): _replace(cell) for t, row in ref.rows.items()
              for c, cell in zip(ref.columns, row, strict=True) if cell is not None}
     tasks = ref.tasks
-    groups = None
-    if ref.suite in TASK_GROUPS and set(tasks) == set(TASK_ORDER[ref.suite]):
-        groups = [list(g) for g in TASK_GROUPS[ref.suite]]
+    groups = [list(g) for g in ref.groups] if ref.groups else None
     summary = [(title, {c.key: _replace(cell) for c, cell in zip(ref.columns, row, strict=True) if cell is not None})
                for title, row in ref.summary_rows]
     notes = [f"Source: {ref.source}.", f"Environment: {ref.env_version}.", f"Statistic: {ref.statistic}."]
@@ -212,7 +220,7 @@ def reference_table(ref: ReferenceTable | str) -> ResultTable:
         name=ref.id, suite=ref.suite, metric=ref.metric, tasks=tasks, columns=columns, cells=cells,
         success_bars={t: f["success_bar"] for t, f in ref.row_facts.items()},
         max_returns={t: f["max_return"] for t, f in ref.row_facts.items()},
-        groups=groups, caption=ref.title, notes=notes, summary_rows=summary,
+        groups=groups, titles=dict(ref.titles), caption=ref.title, notes=notes, summary_rows=summary,
         show_marks=ref.marks, show_rank=ref.rank, show_bold=ref.bold_best,
     )
     return finalize(table)

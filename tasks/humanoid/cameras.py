@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from harness.rendering import CameraRig, CameraSpec, azimuth_views
+from core.rendering import CameraRig, CameraSpec, azimuth_views
 
 MVR_AZIMUTHS = (0, 90, 180, 270)  # the robot faces +x, so az180 looks at its front
 MVR_DISTANCE, MVR_ELEVATION = 4.0, -15.0  # m, degrees

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from harness.registry import UnknownNameError
+from core.registry import UnknownNameError
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,13 @@ TASK_TABLE: tuple[HumanoidTask, ...] = (
                  "H1 balances on a board resting on a rolling sphere"),
 )
 TASK_NAMES: tuple[str, ...] = tuple(t.name for t in TASK_TABLE)
+TASK_GROUPS: dict[str, tuple[str, ...]] = {
+    "dynamic": ("walk", "run", "stair", "slide"),
+    "static": ("stand", "sit_simple", "sit_hard", "balance_simple", "balance_hard"),
+}
+"""The paper's Table 1 groups (a rule between them); the table lists dynamic tasks first."""
+TABLE_ORDER: tuple[str, ...] = TASK_GROUPS["dynamic"] + TASK_GROUPS["static"]
+"""Task rows in the paper's Table 1 order (reports sort by it)."""
 _BY_NAME = {t.name: t for t in TASK_TABLE}
 
 EPISODE_STEPS = 1000  # 20 s at 50 Hz
@@ -49,3 +56,14 @@ def check_task(task: str) -> HumanoidTask:
         return _BY_NAME[task]
     except (KeyError, TypeError):
         raise UnknownNameError("humanoid task", str(task), list(TASK_NAMES)) from None
+
+
+def task_group(task: str) -> str:
+    """``dynamic`` or ``static``: the task's group in the paper's Table 1."""
+    name = check_task(task).name
+    return next(g for g, names in TASK_GROUPS.items() if name in names)
+
+
+def task_title(task: str) -> str:
+    """The task's row title as the paper prints it: ``Walk``, ``Sit_Simple``."""
+    return "_".join(part[:1].upper() + part[1:] for part in check_task(task).name.split("_"))

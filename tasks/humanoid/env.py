@@ -15,7 +15,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 
-from tasks.humanoid import scenes
+import tasks.humanoid.scenes as scenes
 from tasks.humanoid.cameras import humanoid_rig
 from tasks.humanoid.catalog import ACTION_DIM, EPISODE_STEPS, FRAME_SKIP, check_task
 from tasks.humanoid.rewards import TASK_RULES, Quantities, balance_contact_fault
@@ -109,7 +109,7 @@ class H1Env(gym.Env[np.ndarray, np.ndarray]):
         if self.render_mode is None:
             return None
         if self._renderer is None:
-            from harness.rendering import SceneRenderer
+            from core.rendering import SceneRenderer
 
             self._renderer = SceneRenderer(self.model, humanoid_rig(), width=self.width, height=self.height)
         # Positions of the current qpos (mj_step leaves those of its last substep's start), so a frame equals

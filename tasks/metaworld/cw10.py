@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from harness.rendering import CameraRig, CameraSpec, azimuth_views
+from core.rendering import CameraRig, CameraSpec, azimuth_views
 from tasks.base import TaskSpec
 
 # Appendix table "Text instructions for MetaWorld robot tasks", in CW10 order.
@@ -81,16 +81,17 @@ def reach_progress(obs: np.ndarray) -> np.ndarray:
     return 1.0 - np.tanh(dist / 0.3)
 
 
-def register_cw10() -> None:
-    """Register the suite and its ten tasks (no env is built here)."""
+SUITE = "cw10"
+
+
+def suite_specs() -> tuple[str, list[TaskSpec]]:
+    """(suite description, its ten TaskSpecs in CW10 order); no env is built here."""
     from functools import partial
 
-    import tasks as registry
-
-    registry.SUITES.register("cw10", "cw10", "MetaWorld CW10 (Continual World's 10 tasks), metaworld 3.x -v3, success")
     env_version = f"metaworld {_metaworld_version()} (v3 envs, reward v2, MT1 random goals, 500 steps)"
-    for name, prompt in CW10_PROMPTS.items():
-        registry.register_task(
+    specs = []
+    for order, (name, prompt) in enumerate(CW10_PROMPTS.items()):
+        specs.append(
             TaskSpec(
                 suite="cw10",
                 name=name,
@@ -108,5 +109,8 @@ def register_cw10() -> None:
                 env_version=env_version,
                 progress=reach_progress,
                 extra={"env_id": f"{name}-v3"},
+                domain="metaworld",
+                order=order,
             )
         )
+    return "MetaWorld CW10 (Continual World's 10 tasks), metaworld 3.x -v3, success", specs

@@ -10,7 +10,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
-import mujoco  # harness/__init__ has chosen MUJOCO_GL before this first import
+import mujoco  # core/__init__ has chosen MUJOCO_GL before this first import
 import numpy as np
 
 # Everything mj_setState needs to reproduce a frame: positions, velocities, actuator and mocap state.

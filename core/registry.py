@@ -1,4 +1,4 @@
-"""One small name -> factory registry, shared by tasks, methods, backbones and agents."""
+"""One small name -> entry registry for tasks, methods, backbones and agents; failed lookups say what exists."""
 
 from __future__ import annotations
 
@@ -13,14 +13,20 @@ T = TypeVar("T")
 class UnknownNameError(KeyError):
     """A registry lookup with a name that is not registered; the message lists what exists."""
 
-    def __init__(self, kind: str, name: str, choices: list[str]) -> None:
+    def __init__(self, kind: str, name: str, choices: list[str], plural: str | None = None) -> None:
         near = get_close_matches(name, choices, n=1)
         hint = f" Did you mean {near[0]!r}?" if near else ""
         self.kind, self.name, self.choices = kind, name, choices
-        super().__init__(f"unknown {kind} {name!r}; valid {kind}s: {', '.join(choices) or '(none)'}.{hint}")
+        many = plural or plural_of(kind)
+        super().__init__(f"unknown {kind} {name!r}; valid {many}: {', '.join(choices) or '(none)'}.{hint}")
 
     def __str__(self) -> str:  # KeyError quotes its message; we want it plain
         return str(self.args[0])
+
+
+def plural_of(noun: str) -> str:
+    """English plural of a registry kind: task -> tasks, weights -> weights, suite task -> suite tasks."""
+    return noun if noun.endswith("s") else noun + "s"
 
 
 @dataclass(frozen=True)

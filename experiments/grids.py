@@ -1,0 +1,101 @@
+"""The paper's studies as grids of runs: `Block` (one cartesian product), `Grid` (a named union of blocks).
+
+Data only (stdlib): which suites, tasks, methods, variants, value axes and seeds each table or figure of the
+paper runs. `harness.sweep` expands a grid into resolved run configs; ``harness sweep --list-grids`` lists
+these with their run counts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["ABLATION_TASKS", "CW10_SEEDS", "GRIDS", "HUMANOID_SEEDS", "MAIN_METHODS", "PAPER_GRID", "Block", "Grid"]
+
+
+@dataclass(frozen=True)
+class Block:
+    """One cartesian product of runs: (suite, task) x method x variant x axis values x seed.
+
+    ``tasks`` empty means every task of each suite; a task may be written ``suite/task``. ``variants``
+    holds None for the method itself. ``axes`` are (dotted config key, values) pairs.
+    """
+
+    suites: tuple[str, ...] = ("cw10",)
+    tasks: tuple[str, ...] = ()
+    methods: tuple[str, ...] = ("task-only",)
+    variants: tuple[str | None, ...] = (None,)
+    axes: tuple[tuple[str, tuple[Any, ...]], ...] = ()
+    seeds: tuple[int, ...] = (0,)
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A named grid: its blocks, a description and the paper table or figure it reproduces (``--list-grids``)."""
+
+    name: str
+    description: str
+    blocks: tuple[Block, ...]
+    source: str = ""
+
+
+HUMANOID_SEEDS = (0, 1, 2)
+"""The paper reports HumanoidBench means over three seeds."""
+CW10_SEEDS = (0, 1, 2, 3, 4)
+"""... and MetaWorld success rates over five seeds."""
+ABLATION_TASKS = ("stand", "run", "slide", "sit_hard")
+"""The four humanoid tasks of the paper's ablation tables (Stand, Run, Slide, Sit_Hard); the ablation figures
+(components, views, w) do not list theirs, and these are assumed (the text discusses Stand, Run, Slide, Sit_Hard)."""
+MAIN_METHODS = ("mvr", "task-only", "vlm-rm", "roboclip")
+"""Methods run for Tables 1-2 (DreamerV3 is a published reference row, not a run)."""
+
+
+def _abl(methods: Sequence[str] = ("mvr",), variants: Sequence[str | None] = (None,),
+         axes: tuple[tuple[str, tuple[Any, ...]], ...] = ()) -> Block:
+    return Block(suites=("humanoid",), tasks=ABLATION_TASKS, methods=tuple(methods), variants=tuple(variants),
+                 axes=axes, seeds=HUMANOID_SEEDS)
+
+
+def _main_blocks(methods: Sequence[str]) -> tuple[Block, ...]:
+    return (Block(suites=("humanoid",), methods=tuple(methods), seeds=HUMANOID_SEEDS),
+            Block(suites=("cw10",), methods=tuple(methods), seeds=CW10_SEEDS))
+
+
+def _cw10(methods: Sequence[str], variants: Sequence[str | None]) -> Block:
+    return Block(suites=("cw10",), methods=tuple(methods), variants=tuple(variants), seeds=CW10_SEEDS)
+
+
+GRIDS: dict[str, Grid] = {g.name: g for g in (
+    Grid("main", "Tables 1-2: MVR, TQC (task-only), VLM-RM, RoboCLIP on 9 humanoid (3 seeds) and 10 CW10 tasks "
+         "(5 seeds)", _main_blocks(MAIN_METHODS), "Table 1 (Performance), Table 2 (tab:metaworld_results)"),
+    Grid("components", "MVR and its variants w/o reg, w/o reference, direct, MVR-CLIP",
+         (_abl(variants=(None, "no-reg", "no-reference", "direct", "clip")),), "fig:ablation"),
+    Grid("views", "MVR with 1-4 views", (_abl(variants=(None, "views-1", "views-2", "views-3", "views-4")),),
+         "fig:views"),
+    Grid("fixed-view", "One fixed view (0, 90, 180, 270 degrees) against random views (MVR)",
+         (_abl(variants=(None, "view-0", "view-90", "view-180", "view-270")),), "tab:multiview_comparison"),
+    Grid("pooling", "Temporal mean (MVR) against attention pooling", (_abl(variants=(None, "attention")),),
+         "tab:attention_pooling"),
+    Grid("backbone", "TQC and MVR with ViCLIP-L (default), ViCLIP-B and S3D",
+         (_abl(("task-only",)), _abl(axes=(("vlm.backbone", (None, "viclip-b", "s3d-howto100m")),))),
+         "tab:vlm_comparison, tab:vlm_backbone"),
+    Grid("weight", "MVR with w in {0.01, 0.1, 0.5}", (_abl(axes=(("mvr.weight", (0.01, 0.1, 0.5)),)),),
+         "fig:hyperablation2"),
+    Grid("algorithms", "TQC and SAC, with and without MVR", (_abl(("task-only", "mvr"),
+                                                                  axes=(("agent.name", ("tqc", "sac")),)),),
+         "tab:mvr_sac_tqc_comparison_booktabs"),
+    Grid("all-view", "TQC, MVR-ALL (four views per rollout) and MVR",
+         (_abl(("task-only",)), _abl(variants=(None, "all-view"))), "tab:mvr_all_views_appendix"),
+    Grid("reward-components", "Only r_VLM, full MVR and only r_task (TQC)",
+         (_abl(("task-only",)), _abl(variants=(None, "vlm-only"))), "tab:rvlm_only"),
+    Grid("hand-camera", "CW10: TQC, MVR and MVR-HandCamera (5 seeds)",
+         (_cw10(("task-only",), (None,)), _cw10(("mvr",), (None, "hand-camera"))), "tab:metaworld_wrist_camera"),
+    Grid("sparse", "CW10: TQC-Dense, MVR-Dense and MVR-Sparse (5 seeds)",
+         (_cw10(("task-only",), (None,)), _cw10(("mvr",), (None, "sparse"))), "tab:metaworld_sparse"),
+    Grid("furl", "MVR against FuRL on the 9 humanoid tasks (3 seeds)",
+         (Block(suites=("humanoid",), methods=("mvr", "furl"), seeds=HUMANOID_SEEDS),),
+         "tab:performance_furl_humanoid"),
+)}
+"""The paper's studies by name. ``--grid paper`` is their union (shared runs, e.g. MVR's, run once)."""
+PAPER_GRID = "paper"

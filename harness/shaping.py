@@ -1,0 +1,53 @@
+"""The shaped reward the agent learns from: the paper's eq. (8), one function used online and by relabels.
+
+    r^MVR(s) = r_task(s) + w * r^VLM(s)                      (eq. 8, unlabelled, between eq:policy_obj and eq:r_vlm)
+
+with r^VLM the method's reward of the state the action was taken from (MVR: eq. (9), ``eq:r_vlm``;
+VLM-RM: its state model of eq:r_vlm_rm). Two generalisations the comparison methods need: a scale on
+r_task (0 for the VLM-only ablations) and a per-transition bonus (RoboCLIP's end-of-episode
+similarity), which is stored beside r_task so that a relabel keeps it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+def shaped_reward(r_task: np.ndarray, r_vlm: np.ndarray | float, weight: float, task_scale: float = 1.0,
+                  bonus: np.ndarray | None = None) -> np.ndarray:
+    """Eq. (8): ``task_scale * r_task + weight * r_vlm (+ bonus)``, float32[B]."""
+    out = task_scale * np.asarray(r_task, np.float32) + weight * (
+        np.asarray(r_vlm, np.float32) if isinstance(r_vlm, np.ndarray) else r_vlm)
+    if bonus is not None:
+        out = out + np.asarray(bonus, np.float32)
+    return np.asarray(out, np.float32)
+
+
+class Shaping:
+    """Eq. (8) with a method's weight, task-reward scale and r^VLM: the online rewards and the relabel rewards."""
+
+    def __init__(self, method: Any) -> None:
+        self.method = method
+
+    @property
+    def uses_r_vlm(self) -> bool:
+        """Whether the method's r^VLM (or a task-reward scale) enters the stored reward (False: task-only)."""
+        return bool(self.method.shapes_reward)
+
+    def r_vlm(self, states: np.ndarray) -> np.ndarray:
+        """The method's r^VLM of a batch of states, float32[B]."""
+        return np.asarray(self.method.reward(states), np.float32)
+
+    def online(self, r_task: np.ndarray, r_vlm: np.ndarray | None, bonus: np.ndarray | None) -> np.ndarray:
+        """The rewards of one vector-env step (``r_vlm`` None: the method does not shape, r^VLM = 0)."""
+        m = self.method
+        if r_vlm is None:
+            return shaped_reward(r_task, 0.0, 0.0, 1.0, bonus)
+        return shaped_reward(r_task, r_vlm, m.weight, m.task_reward_scale, bonus)
+
+    def relabel_reward(self, states: np.ndarray, r_task: np.ndarray, bonus: np.ndarray) -> np.ndarray:
+        """The reward of stored transitions under the method's current r^VLM (what a relabel writes)."""
+        m = self.method
+        return shaped_reward(r_task, self.r_vlm(states), m.weight, m.task_reward_scale, bonus)

@@ -1,0 +1,74 @@
+"""MVR's config section (``mvr.*``): the paper's Table "Hyperparameters of MVR", a docstring per field."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from core.config import ConfigError, device_name, in_range, positive
+
+
+@dataclass(frozen=True)
+class MvrConfig:
+    """MVR (paper section 4 and appendix Table "Hyperparameters of MVR")."""
+
+    SECTION: ClassVar[str] = "mvr"
+
+    weight: float = 0.1
+    """w in r = r_task + w * r_VLM (the paper grid-searches 0.01, 0.1, 0.5)."""
+    render_every: int = 9
+    """T_render: film one of every this many finished episodes."""
+    segment_length: int = 64
+    """T_video: steps per video segment."""
+    segment_stride: int = 64
+    """Steps between segment starts (64: non-overlapping)."""
+    update_every: int = 100_000
+    """T_update: environment steps between refits of f (the buffer is relabeled after each)."""
+    dataset_size: int = 20_000
+    """Capacity of the segment dataset D (oldest out first)."""
+    reference_k: int = 10
+    """Size k of the reference set D_ref (top-k state sequences by video-text similarity)."""
+    hidden: int = 512
+    """Hidden width of g_state."""
+    embed_dim: int = 512
+    """Output width of g_state and of g_rel."""
+    lr: float = 5e-4
+    """AdamW learning rate of the relevance model."""
+    weight_decay: float = 1e-3
+    """AdamW weight decay of the relevance model."""
+    batch_pairs: int = 256
+    """Independent pairs per step if segments_per_batch is 0; an epoch is pairs_per_epoch/batch_pairs steps."""
+    segments_per_batch: int = 24
+    """Segments per gradient step, all their pairs in the loss (24: 276 pairs); 0: batch_pairs independent pairs."""
+    pairs_per_epoch: int = 12_800
+    """Pairs per epoch (steps = pairs_per_epoch / batch_pairs), capped at one pass over the distinct pairs."""
+    max_epochs: int = 50
+    """Upper bound on epochs per update (early stopping usually ends sooner)."""
+    patience: int = 5
+    """Epochs without validation improvement before stopping."""
+    val_fraction: float = 0.05
+    """Held-out fraction of D's state sequences for early stopping and diagnostics."""
+    min_segments: int = 8
+    """Segments D must hold before the first fit."""
+    score_scale: float = 1.0
+    """Multiplier of psi differences in h_vid = sigma(scale * (psi_i - psi_j)); 1 in the paper, 100 in its code."""
+    states_per_segment: int = 0
+    """States per segment entering its mean during training (0: all; fewer is faster on CPU)."""
+    table_points: int = 4097
+    """Grid points of the tabulated r_VLM = G(f) over [-1, 1]."""
+    views: tuple[str, ...] = ()
+    """Views to draw from (empty: the task rig's four azimuth views); variants override."""
+    device: str = "auto"
+    """Torch device for fitting f: ``auto`` (cuda if available), ``cpu``, ``cuda`` or ``cuda:N``."""
+
+    def validate(self) -> None:
+        device_name(self)
+        if self.segments_per_batch == 1 or self.segments_per_batch < 0:
+            raise ConfigError(f"mvr.segments_per_batch must be 0 (independent pairs) or >= 2, "
+                              f"got {self.segments_per_batch}")
+        positive(self, "render_every", "segment_length", "segment_stride", "update_every", "dataset_size",
+                  "reference_k", "hidden", "embed_dim", "batch_pairs", "pairs_per_epoch", "max_epochs", "patience",
+                  "min_segments", "table_points")
+        in_range(self, "val_fraction", 0.0, 0.5)
+        if self.min_segments < 4:
+            raise ConfigError(f"mvr.min_segments must be >= 4 (pairs and a validation split), got {self.min_segments}")

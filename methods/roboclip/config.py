@@ -1,0 +1,49 @@
+"""RoboCLIP's config section (``roboclip.*``), a docstring per field."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from core.config import ConfigError, positive
+from methods.common import StateModelFit
+
+
+@dataclass(frozen=True)
+class RoboclipConfig(StateModelFit):
+    """RoboCLIP (Sontakke et al.): the episode video's similarity to the prompt, added at its last transition."""
+
+    SECTION: ClassVar[str] = "roboclip"
+
+    weight: float = 1.0
+    """Multiplier of the end-of-episode similarity (1: unscaled, as RoboCLIP; the MVR paper gives no weight)."""
+    task_reward_scale: float = 1.0
+    """Multiplier of r_task (1: task reward added, as the MVR paper ran both variants; 0: the repository's)."""
+    view: str = ""
+    """Camera view to film (empty: the task's single view, cam_default for humanoid, corner2 for CW10)."""
+    render_every: int = 1
+    """Film one of every this many episodes (1: all, exact rewards); others get the state model's prediction."""
+    model_stride: int = 8
+    """Every this many states of a filmed episode enter the state model's dataset (render_every > 1 only)."""
+    min_episodes: int = 4
+    """Filmed episodes the dataset must hold before the first fit."""
+    ppo_n_steps: int = 128
+    """original (which trains SB3 PPO, not agent.name): PPO steps per env per rollout (the repository's n_steps)."""
+    ppo_batch_size: int = 0
+    """original: PPO minibatch size (0: n_steps * n_envs, one minibatch per rollout, as the repository)."""
+    ppo_n_epochs: int = 1
+    """original: PPO epochs per rollout (the repository's)."""
+    ppo_ent_coef: float = 0.5
+    """original: PPO entropy coefficient (the repository's)."""
+    ppo_learning_rate: float = 3e-4
+    """original: PPO learning rate (SB3's default, which the repository keeps)."""
+    ppo_net_arch: tuple[int, ...] = (64, 64)
+    """original: PPO policy and value hidden widths (SB3's default MlpPolicy)."""
+
+    def validate(self) -> None:
+        self.validate_fit("min_episodes")
+        positive(self, "render_every", "model_stride", "ppo_n_steps", "ppo_n_epochs")
+        if self.ppo_batch_size < 0:
+            raise ConfigError(f"roboclip.ppo_batch_size must be >= 0 (0: n_steps * n_envs), got {self.ppo_batch_size}")
+        if not self.ppo_net_arch or any(w <= 0 for w in self.ppo_net_arch):
+            raise ConfigError(f"roboclip.ppo_net_arch must be positive layer widths, got {self.ppo_net_arch}")

@@ -1,0 +1,38 @@
+"""VLM-RM's config section (``vlm_rm.*``), a docstring per field."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from core.config import in_range, positive
+from methods.common import StateModelFit
+
+
+@dataclass(frozen=True)
+class VlmRmConfig(StateModelFit):
+    """VLM-RM (Rocamonde et al.) as the MVR paper ran it: CLIP rewards fitted by a state model, on TQC."""
+
+    SECTION: ClassVar[str] = "vlm_rm"
+
+    weight: float = 0.1
+    """w in r = r_task + w * f_VLM-RM(s) (MVR's default: the paper aligns VLM-RM's other settings with MVR)."""
+    alpha: float = 0.5
+    """Goal-baseline regularisation alpha in [0, 1] (0: the plain CLIP cosine; 0.5 in the VLM-RM repository)."""
+    target_prompts: str = ""
+    """Target prompts separated by '|' (empty: the task's prompt)."""
+    baseline_prompts: str = ""
+    """Baseline prompts separated by '|' (empty: the suite's, 'a humanoid robot' or 'a robot gripper')."""
+    view: str = ""
+    """Camera view to film (empty: the task's single view, cam_default for humanoid, corner2 for CW10)."""
+    render_every: int = 9
+    """Film one of every this many finished episodes (MVR's T_render)."""
+    frame_stride: int = 8
+    """Steps between the filmed frames of an episode (8: MVR's budget of 8 frames per 64 steps)."""
+    min_frames: int = 16
+    """Frames the dataset must hold before the first fit."""
+
+    def validate(self) -> None:
+        self.validate_fit("min_frames")
+        positive(self, "render_every", "frame_stride")
+        in_range(self, "alpha", 0.0, 1.0)

@@ -1,0 +1,136 @@
+"""The rules of the house (docs/DESIGN.md §Layout), checked on the source: floors, cycles, names in the runtime.
+
+Every module's imports are parsed, including imports inside functions and under ``TYPE_CHECKING``.
+``from pkg import name`` is an edge to ``pkg/__init__.py`` and, where ``name`` is a submodule, to it too;
+``from pkg.mod import name`` is an edge to ``pkg/mod.py`` only (its parent packages are not counted).
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+FLOORS = {"core": 0, "tasks": 1, "experiments": 1, "methods": 2, "harness": 3}
+"""A folder may import only from folders on a lower floor (and itself)."""
+REPORTS_MAY_IMPORT = {"core", "reports"}
+PACKAGES = (*FLOORS, "reports")
+
+
+def _module_file(name: str) -> Path | None:
+    """The file of a project module name (``methods.mvr`` -> methods/mvr/__init__.py), or None."""
+    base = ROOT.joinpath(*name.split("."))
+    if (base / "__init__.py").is_file():
+        return base / "__init__.py"
+    if base.with_suffix(".py").is_file():
+        return base.with_suffix(".py")
+    return None
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+    return ".".join(parts)
+
+
+def _imports(path: Path) -> list[tuple[str, int]]:
+    """(imported project module, line) for every import statement in a file, relative ones resolved."""
+    tree = ast.parse(path.read_text(), str(path))
+    here = _module_name(path)
+    package = here if path.name == "__init__.py" else here.rpartition(".")[0]
+    out: list[tuple[str, int]] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.extend((a.name, node.lineno) for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                mod = ".".join([*base, node.module] if node.module else base)
+            else:
+                mod = node.module or ""
+            out.append((mod, node.lineno))
+            out.extend((f"{mod}.{a.name}", node.lineno) for a in node.names if _module_file(f"{mod}.{a.name}"))
+    return [(m, line) for m, line in out if m.split(".")[0] in PACKAGES]
+
+
+def _files() -> list[Path]:
+    return sorted(p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py"))
+
+
+def _graph() -> dict[Path, set[Path]]:
+    graph: dict[Path, set[Path]] = {}
+    for path in _files():
+        targets = {_module_file(m) for m, _ in _imports(path)}
+        graph[path] = {t for t in targets if t is not None and t != path}
+    return graph
+
+
+def test_no_folder_imports_from_a_higher_floor():
+    bad = []
+    for path in _files():
+        folder = path.relative_to(ROOT).parts[0]
+        for mod, line in _imports(path):
+            target = mod.split(".")[0]
+            if folder == "reports":
+                ok = target in REPORTS_MAY_IMPORT
+            elif target == "reports":
+                ok = folder == "harness"  # the CLI's `harness report` is the runtime reading run directories
+            else:
+                ok = FLOORS[target] < FLOORS[folder] or target == folder
+            if not ok:
+                bad.append(f"{path.relative_to(ROOT)}:{line} imports {mod}")
+    assert bad == []
+
+
+def test_no_import_cycle_between_files():
+    graph = _graph()
+    state: dict[Path, int] = {}
+    cycles: list[str] = []
+
+    def visit(node: Path, stack: list[Path]) -> None:
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                loop = stack[stack.index(nxt):] + [nxt]
+                cycles.append(" -> ".join(str(p.relative_to(ROOT)) for p in loop))
+            elif nxt not in state:
+                visit(nxt, stack)
+        stack.pop()
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [])
+    assert cycles == []
+
+
+def test_the_scan_sees_imports_inside_functions_and_type_checking(tmp_path, monkeypatch):
+    probe = ROOT / "methods" / "_scan_probe.py"
+    probe.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from harness.config import RunConfig\n"
+                     "def f():\n    import harness.agents\n")
+    try:
+        assert [m for m, _ in _imports(probe)] == ["harness.config", "harness.agents"]
+        with pytest.raises(AssertionError, match="_scan_probe.py:3 imports harness.config"):
+            test_no_folder_imports_from_a_higher_floor()
+    finally:
+        probe.unlink()
+
+
+METHOD_WORDS = re.compile(r"\b(mvr|vlm[-_]rm|roboclip|furl)\b(?![-_]harness)")
+"""Method names and config sections, lower case as code spells them (the project's own name excepted)."""
+
+
+def test_the_runtime_names_no_method():
+    """`harness/` knows methods only through their registrations (the CLI's help text may give examples)."""
+    hits = []
+    for path in sorted((ROOT / "harness").rglob("*")):
+        if path.suffix not in (".py", ".toml", ".json", ".md") or path.name == "cli.py":
+            continue
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            if METHOD_WORDS.search(line):
+                hits.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
+    assert hits == []

@@ -1,0 +1,153 @@
+"""A method defined only here registers, trains, checkpoints and resumes; eq. (8) online equals eq. (8) relabeled.
+
+The toy method is the whole extension surface of a new method: a config section with a ``SECTION``, a
+`RewardMethod` subclass and one ``METHODS.register`` call. Nothing in the runtime knows its name.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+import pytest
+from conftest import train_killed_then_resumed
+
+from core.config import ConfigError, in_range
+from harness.config import config_class, resolve_config
+from harness.runs import RunDir, run_dir
+from harness.shaping import shaped_reward
+from harness.training import TrainingSession, train
+from methods import METHODS
+from methods.base import Episode, RewardMethod, Segment, UpdateReport
+from tasks import get_task
+
+
+@dataclass(frozen=True)
+class ToyConfig:
+    """A toy method's section."""
+
+    SECTION: ClassVar[str] = "toy"
+
+    weight: float = 0.5
+    """w of eq. (8)."""
+    task_scale: float = 0.5
+    """Multiplier of r_task."""
+    update_every: int = 200
+    """Steps between updates (each changes the reward and asks for a relabel)."""
+    bonus: float = 0.25
+    """End-of-episode reward per finished episode."""
+
+    def validate(self) -> None:
+        in_range(self, "task_scale", 0.0, 1.0)
+
+
+class Toy(RewardMethod):
+    """r_VLM = gain * tanh(s_0): the gain grows by one at every update; a fixed bonus ends each episode."""
+
+    shapes_reward = True
+
+    def __init__(self, cfg: Any, task: Any) -> None:
+        super().__init__(cfg, task)
+        self.weight, self.task_reward_scale = self.config.weight, self.config.task_scale
+        self.gain = 2.0 if cfg.variant == "double" else 1.0
+        self.next_update = self.config.update_every
+        self.episodes = 0
+        self.rng = np.random.default_rng(cfg.seed)
+
+    def reward(self, states: np.ndarray) -> np.ndarray:
+        return (self.gain * np.tanh(states[:, 0])).astype(np.float32)
+
+    def on_episode(self, episode: Episode) -> None:
+        self.episodes += 1
+
+    def on_segments(self, episode: Episode, segments: list[Segment]) -> None:
+        raise AssertionError("the toy method renders nothing")
+
+    def episode_bonus(self, episode: Episode) -> float:
+        return self.config.bonus * float(self.rng.uniform())
+
+    def update(self, step: int) -> UpdateReport | None:
+        if step < self.next_update:
+            return None
+        self.next_update += self.config.update_every
+        self.gain += 1.0
+        return UpdateReport(step, reward_changed=True, metrics={"gain": self.gain})
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"gain": self.gain, "next_update": self.next_update, "episodes": self.episodes,
+                "rng": self.rng.bit_generator.state}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.gain, self.next_update = float(state["gain"]), int(state["next_update"])
+        self.episodes = int(state["episodes"])
+        self.rng.bit_generator.state = state["rng"]
+
+
+@pytest.fixture
+def toy():
+    METHODS.register("toy", Toy, config=ToyConfig, variants=("double",), title="Toy",
+                     description="a method defined in a test")
+    config_class.cache_clear()
+    yield METHODS.info("toy")
+    METHODS.unregister("toy")
+    config_class.cache_clear()
+
+
+TINY = {"method": "toy", "suite": "humanoid", "task": "stand", "env.n_envs": 2, "steps": 608, "eval.every": 304,
+        "checkpoint.every": 304, "agent.learning_starts": 200, "agent.batch_size": 32, "agent.net_arch": "32,32",
+        "agent.gradient_steps": 1, "agent.buffer_size": 20000, "eval.episodes": 1, "log.progress": False,
+        "log.tensorboard": False}
+
+
+def test_a_registered_toy_method_owns_its_config_section(toy):
+    cfg = resolve_config({"method": "toy", "toy.weight": "0.25", "variant": "double"})
+    assert cfg.method_config is cfg.toy and cfg.toy.weight == 0.25 and toy.section == "toy"
+    with pytest.raises(ConfigError, match=r"toy.task_scale must be in \[0.0, 1.0\], got 2.0"):
+        resolve_config({"method": "toy", "toy.task_scale": "2"})
+    with pytest.raises(KeyError, match="valid variants of method 'toy': double"):
+        resolve_config({"method": "toy", "variant": "triple"})
+    with pytest.raises(ConfigError, match="belongs to method 'toy'"):
+        resolve_config({"method": "task-only", "toy.weight": "1"})
+
+
+def test_online_shaped_rewards_equal_relabeled_rewards(toy, tmp_path):
+    """The stored reward of every transition is eq. (8) of its parts, online and after a relabel, bit for bit."""
+    cfg = resolve_config({**TINY, "toy.update_every": 10**6, "steps": 400, "out": str(tmp_path)})
+    spec = get_task("humanoid", "stand")
+    run = RunDir(run_dir(cfg))
+    run.create(cfg, spec)
+    run.write_eval([])
+    session = TrainingSession(cfg, spec, run)
+    session.learn()
+    buf, m = session.buffer, session.method
+    n = buf.pos
+    assert n == 200 and np.count_nonzero(buf.bonus[:n]) >= 2  # a few episodes ended with a bonus
+    online = buf.rewards[:n].copy()
+    obs = buf.observations[:n].reshape(n * 2, -1)
+    by_hand = shaped_reward(buf.task_rewards[:n].reshape(-1), m.reward(obs), 0.5, 0.5, buf.bonus[:n].reshape(-1))
+    np.testing.assert_array_equal(online.reshape(-1), by_hand)
+    assert buf.relabel(session.shaping.relabel_reward) == 400
+    np.testing.assert_array_equal(buf.rewards[:n], online)
+
+
+def _rows(path):
+    with open(path / "eval.csv") as f:
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(f)]
+
+
+def test_a_toy_method_trains_checkpoints_and_resumes_identically(toy, tmp_path, monkeypatch):
+    whole = train(resolve_config({**TINY, "out": str(tmp_path / "a")}), log=lambda *_: None)
+    assert whole.status == "complete" and whole.steps == 608
+
+    resumed = train_killed_then_resumed(resolve_config({**TINY, "out": str(tmp_path / "b")}), monkeypatch)
+    assert resumed.status == "resumed"
+    assert _rows(whole.path) == _rows(resumed.path) and len(_rows(whole.path)) == 2
+    with open(whole.path / "updates.csv") as f:
+        gains = [float(r["gain"]) for r in csv.DictReader(f)]
+    assert gains == [2.0, 3.0, 4.0]  # updates at 200, 400, 600: each relabels the buffer
+    with np.load(whole.path / "checkpoint" / "buffer.npz") as x, \
+            np.load(resumed.path / "checkpoint" / "buffer.npz") as y:
+        for k in ("observations", "rewards", "task_rewards", "bonus"):
+            np.testing.assert_array_equal(x[k], y[k])
