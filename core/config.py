@@ -238,8 +238,12 @@ def section_prefix(obj: Any) -> str:
     return f"{name}." if name else ""
 
 
+MAX_INT = 10**12
+"""The largest integer a config field may hold: 1e12 environment steps are far past any paper budget."""
+
+
 def check_numbers(obj: Any, prefix: str = "") -> None:
-    """Every float (and tuple-of-number) field of a config tree is finite: NaN/inf would train to a fake result."""
+    """Every float field of a config tree is finite (NaN/inf would train to a fake result), every int sane."""
     for f in fields(obj):
         value = getattr(obj, f.name)
         key = prefix + f.name
@@ -247,6 +251,8 @@ def check_numbers(obj: Any, prefix: str = "") -> None:
             check_numbers(value, key + ".")
         elif isinstance(value, float) and not math.isfinite(value):
             raise ConfigError(f"{key} must be a finite number, got {value}")
+        elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAX_INT:
+            raise ConfigError(f"{key} must be at most {MAX_INT:.0e} in magnitude, got {value:.3g}")
 
 
 def positive(obj: Any, *names: str) -> None:

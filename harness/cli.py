@@ -6,12 +6,13 @@ import argparse
 import json
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from core.config import ConfigError, parse_set_args, to_dict
 from core.registry import UnknownNameError
-from harness.backbones.weights import MissingWeightsError
+from harness.backbones.weights import MissingWeightsError, one_line
 from harness.config import all_keys, resolve_config
 from harness.runs import RunDirError
 
@@ -31,8 +32,31 @@ class CliError(Exception):
     """A user error: printed as one line, exit status 2."""
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (``harness run: error: ...``) with exit status 2, like the
+    CLI's own errors, instead of argparse's usage block; subcommand parsers inherit it."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _int_at_least(low: int, what: str) -> Callable[[str], int]:
+    """An argparse ``type``: an integer >= ``low`` (argparse names the flag: ``argument --at-step: ...``)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = low - 1
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {low} ({what}), got {text!r}")
+        return value
+
+    return parse
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="harness", description="mvr-harness: train and evaluate RL agents with VLM rewards.",
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -80,8 +104,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="published reference rows beside ours: paper, tdmpc2, humanoidbench, simbav2, published, all")
     rep.add_argument("--check", action="store_true",
                      help="fail when a cell has fewer seeds than --min-seeds, or mixes env versions or budgets")
-    rep.add_argument("--min-seeds", type=int, default=None, help="seeds each reported cell must have")
-    rep.add_argument("--at-step", type=int, default=None, help="score runs at this step instead of their last eval")
+    rep.add_argument("--min-seeds", type=_int_at_least(1, "seeds per cell"), default=None,
+                     help="seeds each reported cell must have")
+    rep.add_argument("--at-step", type=_int_at_least(0, "an environment step"), default=None,
+                     help="score runs at this step instead of their last eval")
 
     from harness.sweep import SWEEP_EPILOG, add_sweep_arguments
 
@@ -104,15 +130,39 @@ def _add_optional_commands(sub: Any) -> None:
         weights_mod.add_weights_cli(sub)
 
 
+RUN_FLAG_KEYS = (("method", "method"), ("variant", "variant"), ("suite", "suite"), ("seed", "seed"),
+                 ("steps", "steps"), ("budget", "budget"), ("agent", "agent.name"), ("backend", "agent.backend"),
+                 ("backbone", "vlm.backbone"), ("out", "out"))
+"""``harness run`` flags and the config key each sets."""
+RUN_FLAGS_WITH_DEFAULTS = ("method", "suite", "seed")
+"""Flags whose value is there even when not typed (a ``--set`` of their key is not a contradiction)."""
+
+
+def _same_value(key: str, a: Any, b: Any) -> bool:
+    """``a`` and ``b`` are one value of ``key`` once parsed to its type (``1000`` and ``1_000`` are)."""
+    from core.config import parse_value
+
+    typ = next((t for k, t, _, _ in all_keys() if k == key), str)
+    try:
+        return bool(parse_value(key, typ, a) == parse_value(key, typ, b))
+    except ConfigError:
+        return False
+
+
 def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     o: dict[str, Any] = {}
-    for name, key in (("method", "method"), ("variant", "variant"), ("suite", "suite"), ("seed", "seed"),
-                      ("steps", "steps"), ("budget", "budget"), ("agent", "agent.name"),
-                      ("backend", "agent.backend"), ("backbone", "vlm.backbone"), ("out", "out")):
+    typed: dict[str, str] = {}  # key -> the flag that set it
+    for name, key in RUN_FLAG_KEYS:
         value = getattr(args, name, None)
         if value is not None:
             o[key] = value
-    o.update(parse_set_args(args.sets))
+            if name not in RUN_FLAGS_WITH_DEFAULTS:
+                typed[key] = f"--{name} {value}"
+    sets = parse_set_args(args.sets)
+    for key, raw in sets.items():
+        if key in typed and not _same_value(key, raw, o[key]):
+            raise CliError(f"--set {key}={raw} contradicts {typed[key]}; give {key} once")
+    o.update(sets)
     return o
 
 
@@ -218,7 +268,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, UnknownNameError, RunDirError, CliError, MissingWeightsError) as err:
         if os.environ.get("MVR_HARNESS_DEBUG"):
             raise
-        print(f"harness {args.command}: error: {err}", file=sys.stderr)
+        text = one_line(err) if isinstance(err, MissingWeightsError) else str(err)
+        print(f"harness {args.command}: error: {text}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("\ninterrupted: rerun the same command to resume from the last checkpoint", file=sys.stderr)

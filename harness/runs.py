@@ -7,6 +7,7 @@ Layout: ``<out>/<suite>/<task>/<method>[/<variant>]/seed<k>/`` holding ``config.
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import os
@@ -255,9 +256,7 @@ class RunDir:
         return self.summary_path.is_file() and bool(read_json(self.summary_path).get("complete"))
 
     def has_checkpoint(self) -> bool:
-        return (self.checkpoint_path / "state.json").is_file() or (
-            self.path / "checkpoint.old" / "state.json"
-        ).is_file()
+        return any((self.path / name / "state.json").is_file() for name in CHECKPOINT_DIRS)
 
     def check_same_config(self, cfg: RunConfig) -> None:
         """Fail when the directory holds a run of a different config (so results never mix)."""
@@ -334,6 +333,26 @@ class RunDir:
             writer.writerow({k: _fmt(r.get(k)) for k in cols})
         atomic_write_text(self.updates_path, buf.getvalue())
 
+    def reset_results(self) -> list[str]:
+        """Clear every results file a fresh start rewrites (eval.csv, updates.csv, TensorBoard, recordings).
+
+        Returns what held results and was discarded (an attempt killed before its first checkpoint)."""
+        discarded = []
+        for name, read in (("eval", self.read_eval), ("update", self.read_updates)):
+            try:
+                rows = read()
+            except (ValueError, OSError, csv.Error):
+                discarded.append(f"an unreadable {name} table")
+                continue
+            if rows:
+                discarded.append(f"{len(rows)} {name} rows")
+        self.updates_path.unlink(missing_ok=True)
+        for folder in ("tb", "recordings"):
+            if (self.path / folder).is_dir():
+                shutil.rmtree(self.path / folder)
+        self.write_eval([])
+        return discarded
+
     def truncate_eval(self, max_step: int) -> None:
         """Drop evaluation rows written after the checkpoint a resume starts from."""
         rows = self.read_eval()
@@ -358,9 +377,46 @@ def _fmt(v: float | None) -> str:
 
 # --- checkpoints ----------------------------------------------------------------------------------
 
+CHECKPOINT_DIRS = ("checkpoint", "checkpoint.prev")
+"""The two newest complete checkpoints, newest first: a damaged newest one falls back to the previous one."""
+
+
+class CheckpointDamaged(RunDirError):
+    """A checkpoint whose files do not match the sizes and sha256 digests its state.json lists."""
+
+
+def file_sha256(path: Path) -> str:
+    """Hex sha256 of a file, read in 1 MiB blocks."""
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def json_digest(obj: Any) -> str:
+    """sha256 of a JSON value's canonical text (sorted keys): what state.json's own ``digest`` covers."""
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), default=_json_default)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def identity(cfg_dict: dict[str, Any]) -> dict[str, Any]:
+    """The config keys that make a run what it is (``out`` and logging settings excluded), flattened."""
+    flat = flatten(cfg_dict)
+    return {k: v for k, v in sorted(flat.items()) if not any(k == p or k.startswith(p) for p in NON_IDENTITY_KEYS)}
+
+
+def config_digest(cfg: RunConfig | dict[str, Any]) -> str:
+    """sha256 of a run config's identity keys: stored in every checkpoint and summary, checked on resume."""
+    return json_digest(identity(cfg if isinstance(cfg, dict) else to_dict(cfg)))
+
 
 class CheckpointWriter:
-    """Writes a checkpoint into a fresh folder, then swaps it in with renames (crash-safe)."""
+    """Writes a checkpoint into a fresh folder, lists its files' sizes and digests, then swaps it in by renames.
+
+    The newest complete checkpoint is ``checkpoint/``, the one before it ``checkpoint.prev/``; a crash at any
+    moment leaves at least one complete checkpoint (during the swap: ``checkpoint.prev/`` alone).
+    """
 
     def __init__(self, run: RunDir) -> None:
         self.run = run
@@ -371,26 +427,90 @@ class CheckpointWriter:
         return self.tmp / name
 
     def commit(self, state: dict[str, Any]) -> None:
-        """Write ``state.json`` last (its presence marks the checkpoint complete) and swap folders."""
+        """Write ``state.json`` last (with the file list and its own digest) and swap folders."""
+        files = {p.name: {"size": p.stat().st_size, "sha256": file_sha256(p)}
+                 for p in sorted(self.tmp.iterdir()) if p.is_file()}
+        state = {**state, "files": files}
+        state["digest"] = json_digest(state)
         atomic_write_json(self.tmp / "state.json", state)
-        final, old = self.run.checkpoint_path, self.run.path / "checkpoint.old"
-        if old.exists():
-            shutil.rmtree(old)
-        if final.exists():
-            final.rename(old)
+        final, prev = (self.run.path / name for name in CHECKPOINT_DIRS)
+        if (final / "state.json").is_file():
+            if prev.exists():
+                shutil.rmtree(prev)
+            final.rename(prev)
+        elif final.exists():  # a damaged or half-deleted newest checkpoint is not kept as the previous one
+            shutil.rmtree(final) if final.is_dir() else final.unlink()
         self.tmp.rename(final)
-        if old.exists():
-            shutil.rmtree(old)
 
     def abort(self) -> None:
         shutil.rmtree(self.tmp, ignore_errors=True)
 
 
+def verify_checkpoint(ckpt: Path) -> dict[str, Any]:
+    """The checkpoint's state after checking state.json's digest and every listed file; else CheckpointDamaged."""
+    where = f"{ckpt.name}/state.json"
+    if not ckpt.is_dir():
+        raise CheckpointDamaged(f"{ckpt.name} is not a folder")
+    try:
+        state = json.loads((ckpt / "state.json").read_text())
+    except FileNotFoundError:
+        raise CheckpointDamaged(f"{where} is missing") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise CheckpointDamaged(f"{where} is unreadable ({type(err).__name__})") from None
+    if not isinstance(state, dict) or not isinstance(state.get("files"), dict) or "digest" not in state:
+        raise CheckpointDamaged(f"{where} lists no file digests (damaged, or written by an older harness)")
+    body = {k: v for k, v in state.items() if k != "digest"}
+    if json_digest(body) != state["digest"]:
+        raise CheckpointDamaged(f"{where} was modified after it was written (its digest does not match)")
+    for name, rec in state["files"].items():
+        path = ckpt / name
+        if not path.is_file():
+            raise CheckpointDamaged(f"{ckpt.name}/{name} is missing")
+        size = path.stat().st_size
+        if size != rec["size"]:
+            raise CheckpointDamaged(f"{ckpt.name}/{name} has {size} bytes, {rec['size']} were written")
+        if file_sha256(path) != rec["sha256"]:
+            raise CheckpointDamaged(f"{ckpt.name}/{name} fails its sha256 check")
+    return state
+
+
+def select_checkpoint(run: RunDir, digest: str, log: Any = print) -> tuple[Path, dict[str, Any]] | None:
+    """The newest intact checkpoint of ``run`` and its state, or None when the run has none at all.
+
+    A damaged newest checkpoint falls back to the previous one with a notice; damage with no intact
+    checkpoint, or a checkpoint written by a different config (``digest``), is a one-line RunDirError.
+    """
+    damage: list[str] = []
+    for name in CHECKPOINT_DIRS:
+        ckpt = run.path / name
+        if not ckpt.exists():
+            if name == CHECKPOINT_DIRS[0] and (run.path / CHECKPOINT_DIRS[1]).exists():
+                damage.append(f"{name}/ is missing (deleted, or a crash during a checkpoint swap)")
+            continue
+        try:
+            state = verify_checkpoint(ckpt)
+        except CheckpointDamaged as err:
+            damage.append(str(err))
+            continue
+        if state.get("config_digest") != digest:
+            raise RunDirError(
+                f"{ckpt} was written by a run of a different config than the one asked for now (config.json "
+                "was changed or replaced?). Restore the run's config, use another --out, or --force to start over."
+            )
+        if damage:
+            log(f"[notice] {run.path}: {'; '.join(damage)}; resuming from {name}/ (step {state['step']})")
+        return ckpt, state
+    if damage:
+        raise RunDirError(f"{run.path} has no intact checkpoint ({'; '.join(damage)}). "
+                          "Rerun with --force to start the run over.")
+    return None
+
+
 def latest_checkpoint(run: RunDir) -> Path | None:
-    """The newest complete checkpoint folder (``checkpoint``, or ``checkpoint.old`` after a crash mid-swap)."""
-    for cand in (run.checkpoint_path, run.path / "checkpoint.old"):
-        if (cand / "state.json").is_file():
-            return cand
+    """The newest checkpoint folder with a state.json (unverified: for status displays)."""
+    for name in CHECKPOINT_DIRS:
+        if (run.path / name / "state.json").is_file():
+            return run.path / name
     return None
 
 

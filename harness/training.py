@@ -13,6 +13,7 @@ import random
 import shutil
 import sys
 import time
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,9 +35,10 @@ from harness.runs import (
     atomic_write_json,
     clean_stale_tmp,
     column_name,
-    latest_checkpoint,
+    config_digest,
     read_json,
     run_dir,
+    select_checkpoint,
 )
 from harness.shaping import Shaping
 from harness.video import VideoScorer
@@ -268,6 +270,7 @@ class TrainingSession:
         atomic_write_json(self.run.summary_path, {
             "complete": True,
             "steps": step,
+            "config_digest": config_digest(self.cfg),
             "final": {k: final.get(k) for k in ("return_mean", "return_std", "success_rate")},
             "evaluations": len(rows),
             "episodes": self.episodes_seen,
@@ -292,6 +295,7 @@ class TrainingSession:
             state = {
                 "version": CHECKPOINT_VERSION,
                 "step": step,
+                "config_digest": config_digest(self.cfg),
                 "agent_loop": agent_lib.loop_state(self.agent),
                 "episodes_seen": self.episodes_seen,
                 "last_eval_step": self.last_eval_step,
@@ -308,14 +312,12 @@ class TrainingSession:
             raise
         self.last_ckpt_step = step
 
-    def restore(self, ckpt: Path) -> None:
-        """Load a checkpoint written by `checkpoint` into this freshly built session."""
+    def restore(self, ckpt: Path, state: dict[str, Any]) -> None:
+        """Load a checkpoint written by `checkpoint` (verified by `select_checkpoint`) into this fresh session."""
+        if state.get("version") != CHECKPOINT_VERSION:
+            raise RunDirError(f"checkpoint {ckpt} has version {state.get('version')}, expected {CHECKPOINT_VERSION}; "
+                              "it was written by another harness version. Rerun with --force to start over.")
         try:
-            state = read_json(ckpt / "state.json")
-            if state.get("version") != CHECKPOINT_VERSION:
-                raise RunDirError(
-                    f"checkpoint {ckpt} has version {state.get('version')}, expected {CHECKPOINT_VERSION}"
-                )
             agent_lib.load_agent_state(self.agent, ckpt / "agent.bin")
             if self.buffer is not None:
                 if state["buffer_saved"]:
@@ -327,7 +329,7 @@ class TrainingSession:
             self.method.load_state_dict(load_tree(ckpt / "method"))
             if self.relay is not None:
                 self.relay.load_state((ckpt / "relay.bin").read_bytes(), state["relay"], str(ckpt / "relay.bin"))
-        except (OSError, KeyError, ValueError, EOFError) as err:
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
             raise RunDirError(
                 f"checkpoint {ckpt} is unreadable or from another config ({type(err).__name__}: {err}). "
                 "Rerun with --force to start the run over."
@@ -396,15 +398,23 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
     run = RunDir(run_dir(cfg))
     if force:
         run.wipe()
+    chosen = None
+    digest = config_digest(cfg)
     if run.path.exists():
         run.check_same_config(cfg)
         if run.is_complete():
             summary = read_json(run.summary_path)
+            if summary.get("config_digest", digest) != digest:
+                raise RunDirError(f"{run.path} holds a complete run of a different config than the one asked for "
+                                  "now (config.json was changed or replaced?). Use another --out, or --force.")
             log(f"[skip] {run.path} is complete ({summary.get('steps')} steps); --force reruns it")
             return RunResult(run.path, "skipped", int(summary.get("steps", 0)), summary.get("final", {}))
         clean_stale_tmp(run)
+        chosen = select_checkpoint(run, digest, log)  # before config.json is rewritten: a mismatch changes nothing
     created = not run.path.exists()
     run.create(cfg, task)
+    # a fresh start clears what an attempt killed before its first checkpoint wrote (before the logger opens tb/)
+    discarded = run.reset_results() if chosen is None else []
     try:
         session = TrainingSession(cfg, task, run)
     except BaseException:
@@ -415,15 +425,14 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
                 parent.rmdir()
                 parent = parent.parent
         raise
-    ckpt = latest_checkpoint(run)
     status = "complete"
-    if ckpt is not None:
-        session.restore(ckpt)
+    if chosen is not None:
+        session.restore(*chosen)
         run.truncate_eval(session.steps)
         status = "resumed"
         log(f"[resume] {run.path} from step {session.steps}")
-    else:
-        run.write_eval([])
+    elif discarded:
+        log(f"[notice] {run.path} has no checkpoint: starting from step 0, discarding {', '.join(discarded)}")
     column = column_name(cfg.variant, cfg.label)
     variant = f"/{column}" if column else ""
     log(f"[run] {task.key} method={cfg.method}{variant} agent={agent_lib.agent_kind(cfg)} "

@@ -1,31 +1,129 @@
-"""Shared test setup: CPU-only offscreen rendering and quiet, single-threaded JAX."""
+"""Shared test setup: CPU-only offscreen rendering and quiet, single-threaded JAX; kill/resume and a toy method."""
 
 import os
 
 os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
+from dataclasses import dataclass  # noqa: E402
+from typing import Any, ClassVar  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
 import core  # noqa: E402,F401  (selects MUJOCO_GL before anything imports mujoco)
+from core.config import in_range  # noqa: E402
+from methods.base import Episode, RewardMethod, Segment, UpdateReport  # noqa: E402
 
 
 class Killed(Exception):
     """Stands in for a SIGKILL right after a checkpoint was written."""
 
 
-def train_killed_then_resumed(cfg, monkeypatch):
-    """Train ``cfg``, killed right after its first checkpoint, then rerun it; returns the rerun's RunResult."""
-    import pytest
-
+def train_killed(cfg, monkeypatch, after: int = 1) -> None:
+    """Train ``cfg`` and kill it right after its ``after``-th checkpoint (0: at the first, before writing it)."""
     from harness.training import TrainingSession, train
 
     real = TrainingSession.checkpoint
+    count = {"n": 0}
 
-    def die_after_first(self, step):
+    def dying(self, step):
+        if count["n"] >= after:
+            raise Killed
         real(self, step)
-        raise Killed
+        count["n"] += 1
+        if count["n"] >= after:
+            raise Killed
 
-    monkeypatch.setattr(TrainingSession, "checkpoint", die_after_first)
+    monkeypatch.setattr(TrainingSession, "checkpoint", dying)
     with pytest.raises(Killed):
         train(cfg, log=lambda *_: None)
     monkeypatch.setattr(TrainingSession, "checkpoint", real)
-    return train(cfg, log=lambda *_: None)
+
+
+def train_killed_then_resumed(cfg, monkeypatch, after: int = 1, log=lambda *_: None):
+    """`train_killed`, then rerun it; returns the rerun's RunResult."""
+    from harness.training import train
+
+    train_killed(cfg, monkeypatch, after)
+    return train(cfg, log=log)
+
+
+# --- a reward method defined only in the tests (registered by the ``toy`` fixture) ---------------------------
+
+
+@dataclass(frozen=True)
+class ToyConfig:
+    """A toy method's section."""
+
+    SECTION: ClassVar[str] = "toy"
+
+    weight: float = 0.5
+    """w of eq. (8)."""
+    task_scale: float = 0.5
+    """Multiplier of r_task."""
+    update_every: int = 200
+    """Steps between updates (each changes the reward and asks for a relabel)."""
+    bonus: float = 0.25
+    """End-of-episode reward per finished episode."""
+
+    def validate(self) -> None:
+        in_range(self, "task_scale", 0.0, 1.0)
+
+
+class Toy(RewardMethod):
+    """r_VLM = gain * tanh(s_0): the gain grows by one at every update; a fixed bonus ends each episode."""
+
+    shapes_reward = True
+
+    def __init__(self, cfg: Any, task: Any) -> None:
+        super().__init__(cfg, task)
+        self.weight, self.task_reward_scale = self.config.weight, self.config.task_scale
+        self.gain = 2.0 if cfg.variant == "double" else 1.0
+        self.next_update = self.config.update_every
+        self.episodes = 0
+        self.rng = np.random.default_rng(cfg.seed)
+
+    def reward(self, states: np.ndarray) -> np.ndarray:
+        return (self.gain * np.tanh(states[:, 0])).astype(np.float32)
+
+    def on_episode(self, episode: Episode) -> None:
+        self.episodes += 1
+
+    def on_segments(self, episode: Episode, segments: list[Segment]) -> None:
+        raise AssertionError("the toy method renders nothing")
+
+    def episode_bonus(self, episode: Episode) -> float:
+        return self.config.bonus * float(self.rng.uniform())
+
+    def update(self, step: int) -> UpdateReport | None:
+        if step < self.next_update:
+            return None
+        self.next_update += self.config.update_every
+        self.gain += 1.0
+        return UpdateReport(step, reward_changed=True, metrics={"gain": self.gain})
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"gain": self.gain, "next_update": self.next_update, "episodes": self.episodes,
+                "rng": self.rng.bit_generator.state}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.gain, self.next_update = float(state["gain"]), int(state["next_update"])
+        self.episodes = int(state["episodes"])
+        self.rng.bit_generator.state = state["rng"]
+
+
+@pytest.fixture
+def toy():
+    """Register the toy method as ``toy`` for one test."""
+    from harness.config import config_class
+    from methods import METHODS
+
+    METHODS.register("toy", Toy, config=ToyConfig, variants=("double",), title="Toy",
+                     description="a method defined in a test")
+    config_class.cache_clear()
+    yield METHODS.info("toy")
+    METHODS.unregister("toy")
+    config_class.cache_clear()
+
+

@@ -140,14 +140,14 @@ def test_cli_functions(capsys: pytest.CaptureFixture[str], tmp_path, monkeypatch
     assert cmd_list() == 0
     out = capsys.readouterr().out
     assert "viclip-l" in out and "missing" in out and "MVR_HARNESS_VICLIP_L" in out
-    assert cmd_path("viclip-b") == 1
+    assert cmd_path("viclip-b") == 2
     assert "harness weights fetch viclip-b" in capsys.readouterr().err
     f = tmp_path / "w.safetensors"
     f.write_bytes(b"1")
     monkeypatch.setenv("MVR_HARNESS_VICLIP_B", str(f))
     assert cmd_path("viclip-b") == 0 and capsys.readouterr().out.strip() == str(f)
     monkeypatch.setattr(weights, "_hub_download", lambda *a: (_ for _ in ()).throw(ImportError("no hub")))
-    assert cmd_fetch("viclip-l") == 1 and "no hub" in capsys.readouterr().err
+    assert cmd_fetch("viclip-l") == 2 and "no hub" in capsys.readouterr().err
     parser = argparse.ArgumentParser(prog="harness")
     add_weights_cli(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["weights", "path", "viclip-b"])

@@ -1,99 +1,23 @@
-"""A method defined only here registers, trains, checkpoints and resumes; eq. (8) online equals eq. (8) relabeled.
+"""A method defined only in the tests registers, trains, checkpoints and resumes; eq. (8) online equals relabeled.
 
-The toy method is the whole extension surface of a new method: a config section with a ``SECTION``, a
-`RewardMethod` subclass and one ``METHODS.register`` call. Nothing in the runtime knows its name.
+The toy method (tests/conftest.py) is the whole extension surface of a new method: a config section with a
+``SECTION``, a `RewardMethod` subclass and one ``METHODS.register`` call. Nothing in the runtime knows its name.
 """
 
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass
-from typing import Any, ClassVar
 
 import numpy as np
 import pytest
 from conftest import train_killed_then_resumed
 
-from core.config import ConfigError, in_range
-from harness.config import config_class, resolve_config
+from core.config import ConfigError
+from harness.config import resolve_config
 from harness.runs import RunDir, run_dir
 from harness.shaping import shaped_reward
 from harness.training import TrainingSession, train
-from methods import METHODS
-from methods.base import Episode, RewardMethod, Segment, UpdateReport
 from tasks import get_task
-
-
-@dataclass(frozen=True)
-class ToyConfig:
-    """A toy method's section."""
-
-    SECTION: ClassVar[str] = "toy"
-
-    weight: float = 0.5
-    """w of eq. (8)."""
-    task_scale: float = 0.5
-    """Multiplier of r_task."""
-    update_every: int = 200
-    """Steps between updates (each changes the reward and asks for a relabel)."""
-    bonus: float = 0.25
-    """End-of-episode reward per finished episode."""
-
-    def validate(self) -> None:
-        in_range(self, "task_scale", 0.0, 1.0)
-
-
-class Toy(RewardMethod):
-    """r_VLM = gain * tanh(s_0): the gain grows by one at every update; a fixed bonus ends each episode."""
-
-    shapes_reward = True
-
-    def __init__(self, cfg: Any, task: Any) -> None:
-        super().__init__(cfg, task)
-        self.weight, self.task_reward_scale = self.config.weight, self.config.task_scale
-        self.gain = 2.0 if cfg.variant == "double" else 1.0
-        self.next_update = self.config.update_every
-        self.episodes = 0
-        self.rng = np.random.default_rng(cfg.seed)
-
-    def reward(self, states: np.ndarray) -> np.ndarray:
-        return (self.gain * np.tanh(states[:, 0])).astype(np.float32)
-
-    def on_episode(self, episode: Episode) -> None:
-        self.episodes += 1
-
-    def on_segments(self, episode: Episode, segments: list[Segment]) -> None:
-        raise AssertionError("the toy method renders nothing")
-
-    def episode_bonus(self, episode: Episode) -> float:
-        return self.config.bonus * float(self.rng.uniform())
-
-    def update(self, step: int) -> UpdateReport | None:
-        if step < self.next_update:
-            return None
-        self.next_update += self.config.update_every
-        self.gain += 1.0
-        return UpdateReport(step, reward_changed=True, metrics={"gain": self.gain})
-
-    def state_dict(self) -> dict[str, Any]:
-        return {"gain": self.gain, "next_update": self.next_update, "episodes": self.episodes,
-                "rng": self.rng.bit_generator.state}
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.gain, self.next_update = float(state["gain"]), int(state["next_update"])
-        self.episodes = int(state["episodes"])
-        self.rng.bit_generator.state = state["rng"]
-
-
-@pytest.fixture
-def toy():
-    METHODS.register("toy", Toy, config=ToyConfig, variants=("double",), title="Toy",
-                     description="a method defined in a test")
-    config_class.cache_clear()
-    yield METHODS.info("toy")
-    METHODS.unregister("toy")
-    config_class.cache_clear()
-
 
 TINY = {"method": "toy", "suite": "humanoid", "task": "stand", "env.n_envs": 2, "steps": 608, "eval.every": 304,
         "checkpoint.every": 304, "agent.learning_starts": 200, "agent.batch_size": 32, "agent.net_arch": "32,32",

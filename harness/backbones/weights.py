@@ -3,9 +3,9 @@
 Resolution order for a name (`resolve_weights`): an explicit path (``--weights`` / ``weights=``), else
 the name's environment variable (e.g. ``MVR_HARNESS_VICLIP_L``), else the local cache
 ``$MVR_HARNESS_CACHE/weights/<name>/<file>`` (default ``~/.cache/mvr-harness``). An explicit path or a
-set variable that points at nothing is an error at once (no silent fallback). A missing file raises
-`MissingWeightsError` naming every path tried and the ``harness weights fetch NAME`` command, before any
-training starts.
+set variable that points at nothing, or at a directory, is an error at once (no silent fallback; a directory
+names the file expected in it). A missing file raises `MissingWeightsError` naming every path tried and the
+``harness weights fetch NAME`` command, before any training starts.
 
 ``fetch`` downloads from the Hugging Face hub (``huggingface_hub``, with its progress bar) or, for the
 S3D files that are not on the hub, from their authors' URL (with a tqdm progress bar), then verifies
@@ -188,6 +188,24 @@ def _cached(spec: WeightSpec) -> list[Path]:
     return [spec.cache_folder / f for f in (spec.filename, *spec.alt_filenames)]
 
 
+POINTS_NOWHERE = ("no such file", "is a directory")
+"""What a tried explicit path or environment variable says when it points at no file (no fallback then)."""
+
+
+def _not_a_file(p: Path, where: str, spec: WeightSpec) -> str:
+    """What an explicit path or env var that is no file is, for the tried list (a directory: the file expected)."""
+    if p.is_dir():
+        names = (spec.filename, *spec.alt_filenames)
+        inside = next((p / n for n in names if (p / n).is_file()), None)
+        hint = f"; it holds {inside}: give that path" if inside else ""
+        return f"{p} ({where}: is a directory; expected the weight file itself, e.g. {' or '.join(names)}{hint})"
+    return f"{p} ({where}: no such file)"
+
+
+def _points_nowhere(tried: list[str]) -> bool:
+    return any(marker in t for t in tried for marker in POINTS_NOWHERE)
+
+
 def resolve_weights(name: str, explicit: str | os.PathLike | None = None) -> Path:
     """The weight file for ``name``: explicit path, then ``$ENV_VAR``, then the cache (see module doc)."""
     spec = weight_spec(name)
@@ -195,13 +213,13 @@ def resolve_weights(name: str, explicit: str | os.PathLike | None = None) -> Pat
         p = Path(explicit).expanduser()
         if p.is_file():
             return p
-        raise MissingWeightsError(name, [f"{p} (explicit path: no such file)"], spec.fetch_command)
+        raise MissingWeightsError(name, [_not_a_file(p, "explicit path", spec)], spec.fetch_command)
     env = os.environ.get(spec.env_var)
     if env:
         p = Path(env).expanduser()
         if p.is_file():
             return p
-        raise MissingWeightsError(name, [f"{p} (from ${spec.env_var}: no such file)"], spec.fetch_command)
+        raise MissingWeightsError(name, [_not_a_file(p, f"from ${spec.env_var}", spec)], spec.fetch_command)
     tried = [f"${spec.env_var} (not set)"]
     if name == "clip-bpe-vocab" and not _bundled(name):
         tried.append("the copy inside the open_clip package (open-clip-torch not installed)")
@@ -224,7 +242,7 @@ def resolve_backbone_weights(name: str, explicit: str | os.PathLike | None = Non
     try:
         return _resolve_any(name, names)
     except MissingWeightsError as e:
-        if not download or any("no such file" in t for t in e.tried):
+        if not download or _points_nowhere(e.tried):
             raise  # an explicit env var pointing nowhere is not replaced by a download
         return fetch_weights(names[0])
 
@@ -235,7 +253,7 @@ def _resolve_any(name: str, names: tuple[str, ...]) -> Path:
         try:
             return resolve_weights(n)
         except MissingWeightsError as e:
-            if len(e.tried) == 1 and "no such file" in e.tried[0]:
+            if len(e.tried) == 1 and _points_nowhere(e.tried):
                 raise  # an environment variable pointing nowhere is an error, not a reason to look elsewhere
             tried += e.tried
     first = weight_spec(names[0])
@@ -380,24 +398,34 @@ def cmd_list() -> int:
     return 0
 
 
+def one_line(err: BaseException) -> str:
+    """An error message on one line: `MissingWeightsError` lists the paths it tried on lines of their own."""
+    lines = [" ".join(ln.split()) for ln in str(err).splitlines() if ln.strip()]
+    text = lines[0] if lines else type(err).__name__
+    for ln in lines[1:]:
+        item = ln.startswith("- ")
+        text += (" " if text.endswith(":") else "; " if item else ". ") + ln.removeprefix("- ")
+    return text
+
+
 def cmd_path(name: str, explicit: str | None = None) -> int:
-    """Print the resolved path of ``name`` (``harness weights path NAME``); 1 with the error if missing."""
+    """Print the resolved path of ``name`` (``harness weights path NAME``); exit 2 with a one-line error if missing."""
     try:
         print(resolve_backbone_weights(name, explicit))  # viclip-l: either official file
         return 0
     except (MissingWeightsError, WeightsVerificationError, UnknownNameError, ValueError) as e:
-        print(str(e), file=sys.stderr)
-        return 1
+        print(f"harness weights path: error: {one_line(e)}", file=sys.stderr)
+        return 2
 
 
 def cmd_fetch(name: str, force: bool = False) -> int:
-    """Download ``name`` into the cache (``harness weights fetch NAME``) and print where it went."""
+    """Download ``name`` into the cache (``harness weights fetch NAME``) and print where it went; 2 on failure."""
     try:
         print(fetch_weights(name, force=force))
         return 0
     except (WeightsVerificationError, UnknownNameError, ImportError, RuntimeError, ValueError, OSError) as e:
-        print(f"fetch {name} failed: {e}", file=sys.stderr)
-        return 1
+        print(f"harness weights fetch: error: fetch {name} failed: {one_line(e)}", file=sys.stderr)
+        return 2
 
 
 def run_weights_cli(args: argparse.Namespace) -> int:
@@ -412,7 +440,7 @@ def run_weights_cli(args: argparse.Namespace) -> int:
 def add_weights_cli(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``weights list|path NAME|fetch NAME`` to argparse subparsers; ``args.handler(args)`` runs it."""
     p = subparsers.add_parser("weights", help="list, locate or download backbone weights")
-    sub = p.add_subparsers(dest="weights_command", required=True)
+    sub = p.add_subparsers(dest="weights_command", required=True, metavar="{list,path,fetch}")
     sub.add_parser("list", help="known weight files and where they are")
     pp = sub.add_parser("path", help="print the file a name resolves to")
     pp.add_argument("name")

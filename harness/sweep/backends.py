@@ -106,13 +106,31 @@ def _exit_text(code: int | None) -> str:
     return f"worker process exited with status {code} before recording a result"
 
 
+def settle_interrupted(run: PlannedRun, attempt: int, store: StateStore,
+                       progress: Callable[[PlannedRun, str, str], None]) -> Outcome:
+    """The outcome of a run still in flight when the sweep was interrupted (Ctrl-C), after its worker ended.
+
+    A worker that recorded its run complete (this attempt) before it was stopped, e.g. one that finished
+    just before the Ctrl-C and was not collected yet, made a complete run: it is reported and kept complete.
+    Any other run is marked interrupted (its checkpoint lets a rerun resume it).
+    """
+    st = store.read(run.id)
+    if st.get("state") == "complete" and st.get("attempt", attempt) == attempt:
+        progress(run, "complete", _done_detail(run, st))
+        return Outcome("complete", attempt, status=st.get("status"))
+    store.update(run.id, state="interrupted", ended=time.time())
+    progress(run, "interrupted", "rerun the sweep to resume it from its last checkpoint")
+    return Outcome("interrupted", attempt)
+
+
 def run_local(runs: Sequence[PlannedRun], store: StateStore, *, workers: int, cpus_per_run: int = 1, retries: int = 0,
               progress: Callable[[PlannedRun, str, str], None] | None = None,
               target: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Outcome]:
     """Run ``runs`` in at most ``workers`` fresh spawned processes at a time, each pinned to its cores.
 
     A worker that dies without recording a result (killed, out of memory) fails its run; a failed run is
-    queued again up to ``retries`` times. Ctrl-C ends the workers and marks their runs interrupted.
+    queued again up to ``retries`` times. Ctrl-C ends the workers and marks their runs interrupted, except
+    those whose worker recorded them complete first (`settle_interrupted`).
     """
     import multiprocessing
     from multiprocessing.connection import wait
@@ -168,9 +186,7 @@ def run_local(runs: Sequence[PlannedRun], store: StateStore, *, workers: int, cp
             if proc.is_alive():
                 proc.kill()
                 proc.join()
-            store.update(run.id, state="interrupted", ended=time.time())
-            outcomes[run.id] = Outcome("interrupted", attempt)
-            progress(run, "interrupted", "rerun the sweep to resume it from its last checkpoint")
+            outcomes[run.id] = settle_interrupted(run, attempt, store, progress)
         raise
     return outcomes
 
@@ -273,9 +289,7 @@ def run_ray(runs: Sequence[PlannedRun], store: StateStore, *, address: str, cpus
         for ref, (run, attempt) in pending.items():
             with contextlib.suppress(Exception):
                 ray.cancel(ref, force=True)
-            store.update(run.id, state="interrupted", ended=time.time())
-            outcomes[run.id] = Outcome("interrupted", attempt)
-            progress(run, "interrupted", "rerun the sweep to resume it from its last checkpoint")
+            outcomes[run.id] = settle_interrupted(run, attempt, store, progress)
         raise
     finally:
         if owns:

@@ -146,7 +146,7 @@ def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
     b.add_argument("--cpus-per-run", type=int, default=1, help="cores (and threads) per run (default 1)")
     b.add_argument("--gpus-per-run", type=float, default=0.0, help="ray: GPUs per run, fractions share a GPU")
     b.add_argument("--retries", type=int, default=0, help="retries of a failed run (default 0)")
-    v = p.add_argument_group("inspection")
+    v = p.add_argument_group("inspection (one of them; they cannot be combined)").add_mutually_exclusive_group()
     v.add_argument("--dry-run", action="store_true", help="print the run list (id, task, method, variant, seed...)")
     v.add_argument("--status", action="store_true", help="print the summary table of the sweep's runs and exit")
     v.add_argument("--list-grids", action="store_true", help="list the named grids with their run counts")

@@ -8,6 +8,11 @@ methods x variants x value axes x seeds. Value axes are config keys with several
 
 Overrides of one method's own section (`harness.config.section_owner`, from the method registry) are
 applied only to that method's runs.
+
+A ``--set`` of a key that has a flag of its own (`DEDICATED_FLAGS`: budget, steps, agent.name, vlm.backbone)
+that contradicts the flag fails naming both; ``out``, ``seed`` and the other identity keys are never ``--set``
+(`IDENTITY_FLAGS`). Backbone names are checked against the registry (`check_backbones`) whether or not a
+method of the sweep uses a backbone.
 """
 
 from __future__ import annotations
@@ -330,6 +335,44 @@ def _suites_of(task_names: Sequence[str]) -> tuple[str, ...]:
     return tuple(dict.fromkeys(suites))
 
 
+DEDICATED_FLAGS = {"budget": "--budget", "steps": "--steps", "agent.name": "--agents", "vlm.backbone": "--backbones"}
+"""Config keys with a sweep flag of their own: a ``--set`` of one that contradicts its flag fails naming both."""
+
+
+def _check_not_contradicting(args: argparse.Namespace, key: str, raw: str, values: tuple[Any, ...]) -> None:
+    """``--set key=raw`` with the key's own flag given too: the same value(s) pass, different ones fail."""
+    flag = DEDICATED_FLAGS.get(key)
+    given = getattr(args, flag.removeprefix("--"), None) if flag else None
+    if flag is None or given is None:
+        return
+    flag_values = _names(given) if isinstance(given, str) and key in ("agent.name", "vlm.backbone") else (given,)
+    if {canonical(key, v) for v in values} != {canonical(key, v) for v in flag_values or ()}:
+        raise SweepError(f"--set {key}={raw} contradicts {flag} {given}; give {key} once (the flag or the --set)")
+
+
+def check_backbones(names: Iterable[Any], where: str = "vlm.backbone") -> None:
+    """Each backbone name is registered (or a ``clip:<model>/<tag>``), whether or not a method of the sweep uses
+    one; None (the method's default) passes. An unknown name fails listing the valid ones."""
+    from core.registry import UnknownNameError
+    from harness.backbones import backbone_factory
+
+    for name in names:
+        if _none_token(name) is None:
+            continue
+        try:
+            backbone_factory(str(name))
+        except (UnknownNameError, ValueError) as err:
+            raise SweepError(f"{where}: {err}") from None
+
+
+def _sweep_backbones(blocks: Sequence[Block], block_sets: Sequence[dict[str, Any]],
+                     shared: dict[str, Any]) -> list[Any]:
+    """Every backbone a sweep names: in its blocks' axes, the blocks' fixed overrides and the shared ones."""
+    found = [v for b in blocks for k, vals in b.axes if k == "vlm.backbone" for v in vals]
+    found += [d["vlm.backbone"] for d in (*block_sets, shared) if "vlm.backbone" in d]
+    return found
+
+
 def spec_from_args(args: argparse.Namespace) -> SweepSpec:
     """Build the sweep from ``harness sweep`` options (named grids, a spec file and the axis flags)."""
     names = grid_names(args.grid)
@@ -352,10 +395,15 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
         axes["agent.name"] = _names(args.agents) or ()
     if args.backbones is not None:
         axes["vlm.backbone"] = tuple(_none_token(b) for b in (_names(args.backbones) or ()))
+        check_backbones(axes["vlm.backbone"], "--backbones")
     for key, raw in parse_set_args(args.sets).items():
         if key in IDENTITY_FLAGS:
             raise SweepError(f"--set {key}=...: {key} is part of a run's identity; use {IDENTITY_FLAGS[key]} instead")
-        axes[key] = tuple(split_values(key, raw))
+        values = tuple(split_values(key, raw))
+        _check_not_contradicting(args, key, raw, values)
+        if key == "vlm.backbone":
+            check_backbones(values, f"--set {key}")
+        axes[key] = values
     for key, values in axes.items():
         if not values:
             raise SweepError(f"{key}: no values given")
@@ -382,6 +430,7 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
     for name, key in (("budget", "budget"), ("steps", "steps"), ("out", "out")):
         if getattr(args, name, None) is not None:
             shared[key] = getattr(args, name)
+    check_backbones(_sweep_backbones(blocks, block_sets, shared))
     return SweepSpec(blocks=tuple(blocks), overrides=shared, config_file=config_file, names=names,
                      block_sets=tuple(block_sets))
 
