@@ -120,3 +120,22 @@ def test_a_run_config_holds_only_its_methods_section():
     assert {"vlm_rm.lr", "roboclip.lr", "furl.lr", "furl.patience", "mvr.lr"} <= keys
     docs = field_docs(type(resolve_config({"method": "vlm-rm"}).vlm_rm))
     assert docs["lr"] == "AdamW learning rate of the state model."
+
+
+def _float_keys():
+    from methods import METHODS
+
+    out = []
+    for key, typ, _, _ in all_keys():
+        if typ is float:
+            head = key.split(".", 1)[0]
+            owner = next((i.name for i in METHODS.infos() if i.section == head), "task-only")
+            out.append((owner, key))
+    return out
+
+
+@pytest.mark.parametrize("method, key", _float_keys())
+@pytest.mark.parametrize("bad", ["nan", "inf", "-inf"])
+def test_every_float_field_refuses_nan_and_infinities(method, key, bad):
+    with pytest.raises(ConfigError, match=f"{key} must be a finite number"):
+        resolve_config({"method": method, key: bad})
