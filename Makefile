@@ -8,6 +8,14 @@ STAMP := $(VENV)/.installed
 TORCH_SPEC ?= torch==2.13.0
 PYTEST_ARGS ?=
 export XLA_FLAGS ?= --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1
+# Data files no package ships (HumanoidBench's H1 ankle mesh): the shared copy beside the checkout, when there
+# is one and MVR_HARNESS_ASSETS is unset (core/assets.py resolves through it; else the cache).
+SHARED_ASSETS := $(abspath $(dir $(abspath $(lastword $(MAKEFILE_LIST))))../shared/assets)
+ifeq ($(origin MVR_HARNESS_ASSETS),undefined)
+ifneq ($(wildcard $(SHARED_ASSETS)),)
+export MVR_HARNESS_ASSETS := $(SHARED_ASSETS)
+endif
+endif
 
 .PHONY: install demo test lint clean-demo
 

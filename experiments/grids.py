@@ -11,7 +11,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["ABLATION_TASKS", "CW10_SEEDS", "GRIDS", "HUMANOID_SEEDS", "MAIN_METHODS", "PAPER_GRID", "Block", "Grid"]
+__all__ = ["ABLATION_TASKS", "CW10_SEEDS", "GRIDS", "HUMANOID_SEEDS", "HUMANOID_TABLE1_TASKS", "MAIN_METHODS",
+           "PAPER_GRID", "Block", "Grid"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,9 @@ HUMANOID_SEEDS = (0, 1, 2)
 """The paper reports HumanoidBench means over three seeds."""
 CW10_SEEDS = (0, 1, 2, 3, 4)
 """... and MetaWorld success rates over five seeds."""
+HUMANOID_TABLE1_TASKS = ("walk", "run", "stair", "slide", "stand", "sit_simple", "sit_hard", "balance_simple",
+                         "balance_hard")
+"""The nine humanoid tasks of Table 1; the suite's tenth, pole, belongs to the occlusion study only."""
 ABLATION_TASKS = ("stand", "run", "slide", "sit_hard")
 """The four humanoid tasks of the paper's ablation tables (Stand, Run, Slide, Sit_Hard); the ablation figures
 (components, views, w) do not list theirs, and these are assumed (the text discusses Stand, Run, Slide, Sit_Hard)."""
@@ -58,7 +62,7 @@ def _abl(methods: Sequence[str] = ("mvr",), variants: Sequence[str | None] = (No
 
 
 def _main_blocks(methods: Sequence[str]) -> tuple[Block, ...]:
-    return (Block(suites=("humanoid",), methods=tuple(methods), seeds=HUMANOID_SEEDS),
+    return (Block(suites=("humanoid",), tasks=HUMANOID_TABLE1_TASKS, methods=tuple(methods), seeds=HUMANOID_SEEDS),
             Block(suites=("cw10",), methods=tuple(methods), seeds=CW10_SEEDS))
 
 
@@ -94,8 +98,11 @@ GRIDS: dict[str, Grid] = {g.name: g for g in (
     Grid("sparse", "CW10: TQC-Dense, MVR-Dense and MVR-Sparse (5 seeds)",
          (_cw10(("task-only",), (None,)), _cw10(("mvr",), (None, "sparse"))), "tab:metaworld_sparse"),
     Grid("furl", "MVR against FuRL on the 9 humanoid tasks (3 seeds)",
-         (Block(suites=("humanoid",), methods=("mvr", "furl"), seeds=HUMANOID_SEEDS),),
+         (Block(suites=("humanoid",), tasks=HUMANOID_TABLE1_TASKS, methods=("mvr", "furl"), seeds=HUMANOID_SEEDS),),
          "tab:performance_furl_humanoid"),
+    Grid("occlusion-pole", "TQC (task-only) and MVR on the occlusion-heavy humanoid Pole task (3 seeds)",
+         (Block(suites=("humanoid",), tasks=("pole",), methods=("task-only", "mvr"), seeds=HUMANOID_SEEDS),),
+         "tab:occlusion_pole"),
 )}
 """The paper's studies by name. ``--grid paper`` is their union (shared runs, e.g. MVR's, run once)."""
 PAPER_GRID = "paper"

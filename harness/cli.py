@@ -10,6 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
+from core.assets import AssetError
 from core.config import ConfigError, parse_set_args, to_dict
 from core.registry import UnknownNameError
 from harness.backbones.weights import MissingWeightsError, one_line
@@ -121,7 +122,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _add_optional_commands(sub: Any) -> None:
-    """Commands whose modules may not be present in every install (weights, sweep, report)."""
+    """Commands whose modules may not be present in every install (weights, sweep, report); and assets."""
+    from harness.assets_cli import add_assets_cli
+
+    add_assets_cli(sub)
     try:
         from harness.backbones import weights as weights_mod
     except ImportError:
@@ -265,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
     handler = COMMANDS.get(args.command) or getattr(args, "handler", None)
     try:
         return int(handler(args) or 0)
-    except (ConfigError, UnknownNameError, RunDirError, CliError, MissingWeightsError) as err:
+    except (ConfigError, UnknownNameError, RunDirError, CliError, MissingWeightsError, AssetError) as err:
         if os.environ.get("MVR_HARNESS_DEBUG"):
             raise
         text = one_line(err) if isinstance(err, MissingWeightsError) else str(err)

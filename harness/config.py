@@ -110,6 +110,13 @@ class EnvConfig:
 
     n_envs: int = 8
     """Parallel environments (in-process vector env; seeds seed + rank)."""
+    h1_model: Literal["humanoidbench", "menagerie"] = "humanoidbench"
+    """Humanoid suite's H1 collision model: ``humanoidbench`` (HumanoidBench's h1_pos: mesh-hull contacts, its
+    ankle mesh and inertia) or ``menagerie`` (today's MuJoCo Menagerie unitree_h1); recorded in the env version.
+    Other suites ignore it."""
+    h1_ankle_mesh: str = ""
+    """Explicit path of HumanoidBench's ankle mesh (asset ``humanoidbench/h1_ankle_link.stl``, sha256 checked);
+    empty: ``$MVR_HARNESS_ASSETS``, then the cache (``harness assets fetch ...``). Not part of a run's identity."""
 
     def validate(self) -> None:
         positive(self, "n_envs")

@@ -36,7 +36,7 @@ VERSIONED_PACKAGES = (
     "torch", "numpy", "dm-control",
 )
 # Keys that may differ between the stored config and a rerun without it being a different run.
-NON_IDENTITY_KEYS = ("out", "log.")
+NON_IDENTITY_KEYS = ("out", "log.", "env.h1_ankle_mesh")  # the mesh path: its sha256 is checked
 
 
 def _current_umask() -> int:

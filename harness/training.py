@@ -382,7 +382,7 @@ def _json_num(obj: Any) -> Any:
 
 def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
     """Train and evaluate one run; resume an incomplete run, skip a complete one (unless ``force``)."""
-    task = task_registry.get_task(cfg.suite, cfg.task)
+    task = task_registry.get_task(cfg.suite, cfg.task).configured(cfg.env)  # a missing asset fails here, at once
     if cfg.steps is None:
         from dataclasses import replace
 

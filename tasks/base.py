@@ -63,6 +63,14 @@ class TaskSpec:
     """The task's group in its suite's tables (humanoid: ``dynamic``, ``static``); tables rule between groups."""
     order: int = 0
     """Row position in the suite's report tables (the paper's table order); ties fall back to the name."""
+    configure: Callable[[TaskSpec, Any], TaskSpec] | None = None
+    """``configure(spec, env_cfg) -> TaskSpec``: the task as a run's env config builds it (e.g. the humanoid
+    suite's ``h1_model``); None: the suite has no env options. Call it through `configured`."""
+
+    def configured(self, env_cfg: Any) -> TaskSpec:
+        """This task with a run's env config applied (its ``make_env`` and ``env_version`` follow the options);
+        itself where the suite reads no env options. May raise where a needed asset is missing."""
+        return self if self.configure is None else self.configure(self, env_cfg)
 
     @property
     def key(self) -> str:

@@ -4,6 +4,10 @@ import os
 
 os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+# The shared asset folder (HumanoidBench's ankle mesh), as the Makefile and CI export it, for a bare pytest too.
+SHARED = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared")
+if "MVR_HARNESS_ASSETS" not in os.environ and os.path.isdir(os.path.join(SHARED, "assets")):
+    os.environ["MVR_HARNESS_ASSETS"] = os.path.realpath(os.path.join(SHARED, "assets"))
 
 from dataclasses import dataclass  # noqa: E402
 from typing import Any, ClassVar  # noqa: E402

@@ -40,21 +40,22 @@ def keyframe_state(env: H1Env) -> None:
 def test_suite_registration_order_and_fields() -> None:
     specs = tasks.suite_tasks("humanoid")
     assert [s.name for s in specs] == ["stand", "walk", "run", "stair", "slide", "sit_simple", "sit_hard",
-                                       "balance_simple", "balance_hard"]
+                                       "balance_simple", "balance_hard", "pole"]
     bars = {"stand": 800, "walk": 700, "run": 700, "stair": 700, "slide": 700, "sit_simple": 750, "sit_hard": 750,
-            "balance_simple": 800, "balance_hard": 800}
+            "balance_simple": 800, "balance_hard": 800, "pole": 700}
     prompts = {"stand": "a humanoid robot standing", "walk": "a humanoid robot walking",
                "run": "a humanoid robot running", "stair": "a humanoid robot walking",
                "slide": "a humanoid robot walking", "sit_simple": "a humanoid robot sitting on a chair",
                "sit_hard": "a humanoid robot sitting on a chair",
                "balance_simple": "a humanoid robot balancing on the board",
-               "balance_hard": "a humanoid robot balancing on the board"}
+               "balance_hard": "a humanoid robot balancing on the board",
+               "pole": "a humanoid robot walking forward through a forest of poles"}
     for s in specs:
         assert (s.metric, s.episode_steps, s.paper_budget, s.action_dim, s.max_return) == (
             "return", 1000, 10_000_000, 19, 1000.0)
         assert s.success_bar == bars[s.name] and s.prompt == prompts[s.name]
         assert s.obs_dim == OBS_DIM.get(s.name, 51)
-        assert s.description and s.env_version.startswith("mvr humanoid h1 v0, mujoco ")
+        assert s.description and s.env_version.startswith("mvr humanoid h1 humanoidbench-h1_pos v1, mujoco ")
         assert s.camera_rig.default_views == ("az000", "az090", "az180", "az270")
         assert s.progress is not None
         assert s.extra["gym_id"] in gymnasium.registry
@@ -206,7 +207,9 @@ def test_chair(envs: dict[str, H1Env]) -> None:
         m = envs[task].model
         chair = m.body("chair").id
         assert m.body_mass[chair] == pytest.approx(15.748)
-        assert tuple(m.body_ipos[chair]) == pytest.approx((-0.059, 0.0, 0.48))
+        # spec section 2 rounds HumanoidBench's compiled COM (-0.0591212, 0, 0.4796647), section 3b's values
+        assert tuple(m.body_ipos[chair]) == pytest.approx((-0.059, 0.0, 0.48), abs=5e-4)
+        assert tuple(m.body_ipos[chair]) == pytest.approx(scenes.HB_PROP_INERTIALS["chair"][1])
         assert np.all(m.body_inertia[chair] > 0)
         assert (m.body_jntnum[chair] == 1) == free
         if free:
@@ -225,7 +228,8 @@ def test_balance_props(envs: dict[str, H1Env]) -> None:
     for task, free in (("balance_simple", False), ("balance_hard", True)):
         m = envs[task].model
         board, pivot = m.body(scenes.BOARD).id, m.body(scenes.PIVOT).id
-        assert m.body_mass[board] == pytest.approx(19.8) and m.body_mass[pivot] == pytest.approx(20.58)
+        # section 3b: HumanoidBench's compiled pivot mass 20.5795 (section 2 rounds it to 20.58)
+        assert m.body_mass[board] == pytest.approx(19.8) and m.body_mass[pivot] == pytest.approx(20.5795)
         assert tuple(m.geom_size[m.geom(scenes.BOARD_GEOM).id]) == pytest.approx((0.15, 0.55, 0.03))
         assert m.geom_size[m.geom(scenes.PIVOT_GEOM).id, 0] == pytest.approx(0.17)
         assert m.body_jntnum[board] == 1 and (m.body_jntnum[pivot] == 1) == free

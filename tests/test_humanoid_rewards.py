@@ -67,7 +67,7 @@ def test_sit_terms() -> None:
     assert low["sit"] == pytest.approx((0.5 * 0.1 + 0.5 * 0.01) * 0.5 * 0.1)
 
 
-@pytest.mark.parametrize("task", list(R.TASK_RULES))
+@pytest.mark.parametrize("task", [t for t in R.TASK_RULES if t != "pole"])  # pole's is a sum: test_humanoid_pole
 def test_task_reward_is_product_of_terms_in_unit_range(task: str) -> None:
     reward_fn, _ = R.TASK_RULES[task]
     rng = np.random.default_rng(1)

@@ -37,7 +37,7 @@ def test_meta_json_carries_task_and_method_facts(tmp_path: Path) -> None:
         "domain": "humanoid", "group": "static", "metric": "return", "max_return": 1000.0, "success_bar": 750.0,
         "paper_budget": spec.paper_budget, "episode_steps": spec.episode_steps, "env_version": spec.env_version}
     assert task["suite_tasks"] == ["walk", "run", "stair", "slide", "stand", "sit_simple", "sit_hard",
-                                   "balance_simple", "balance_hard"]  # the paper's Table 1 order
+                                   "balance_simple", "balance_hard", "pole"]  # Table 1's order, then pole
     assert task["order"] == 5
     info = METHODS.info("mvr")
     assert meta["method"] == {"name": "mvr", "title": info.title, "order": info.order, "variant": "views-2",

@@ -31,16 +31,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from core.assets import CACHE_ENV, cache_root
 from core.registry import UnknownNameError
 
-CACHE_ENV = "MVR_HARNESS_CACHE"
 APPROX_TOLERANCE = 0.10
 
 
 def cache_dir() -> Path:
-    """The harness cache root: ``$MVR_HARNESS_CACHE`` or ``~/.cache/mvr-harness``."""
-    env = os.environ.get(CACHE_ENV)
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "mvr-harness"
+    """The harness cache root: ``$MVR_HARNESS_CACHE`` or ``~/.cache/mvr-harness`` (`core.assets.cache_root`)."""
+    return cache_root()
 
 
 def weights_dir() -> Path:

@@ -1,4 +1,4 @@
-"""The nine HumanoidBench-style tasks on Unitree H1 (the ``humanoid`` suite).
+"""The ten HumanoidBench-style tasks on Unitree H1 (the ``humanoid`` suite): Table 1's nine and pole.
 
 `suite_specs` gives the suite's description and TaskSpecs, which ``tasks`` collects into its registry
 (pulled, not pushed on import), and registers the gymnasium ids ``mvr/h1-<task>-v0``. No MuJoCo model is
@@ -7,7 +7,9 @@ built here: ``make_env`` compiles (once per process) on demand.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import partial
+from typing import Any
 
 import gymnasium
 import mujoco
@@ -27,9 +29,15 @@ from tasks.humanoid.catalog import (
     task_title,
 )
 from tasks.humanoid.progress import progress_fn
+from tasks.humanoid.robot import DEFAULT_H1_MODEL, ankle_mesh_path, check_h1_model
 
 SUITE = "humanoid"
-ENV_VERSION = f"mvr humanoid h1 v0, mujoco {mujoco.__version__}"
+ENV_VERSIONS = {
+    "humanoidbench": f"mvr humanoid h1 humanoidbench-h1_pos v1, mujoco {mujoco.__version__}",
+    "menagerie": f"mvr humanoid h1 menagerie v0, mujoco {mujoco.__version__}",
+}
+"""Env version per H1 model (``env.h1_model``): runs of the two never share a report cell."""
+ENV_VERSION = ENV_VERSIONS[DEFAULT_H1_MODEL]
 ENTRY_POINT = "tasks.humanoid.env:H1Env"
 
 
@@ -38,14 +46,33 @@ def gym_id(task: str) -> str:
     return f"mvr/h1-{check_task(task).name}-v0"
 
 
-def make_env(task: str, seed: int, render: bool = False) -> gymnasium.Env:
-    """A seeded ``H1Env`` of ``task``; ``render=True`` gives it ``render_mode='rgb_array'``."""
+def make_env(task: str, seed: int, render: bool = False, h1_model: str = DEFAULT_H1_MODEL,
+             ankle_mesh: str | None = None) -> gymnasium.Env:
+    """A seeded ``H1Env`` of ``task``; ``render=True`` gives it ``render_mode='rgb_array'``; ``h1_model`` and
+    ``ankle_mesh`` (an explicit ankle STL path) choose the robot's collision model."""
     from tasks.humanoid.env import make_env as _make
 
-    return _make(task, seed, render)
+    return _make(task, seed, render, h1_model=h1_model, ankle_mesh=ankle_mesh)
 
 
-DESCRIPTION = "Nine HumanoidBench-style Unitree H1 tasks (h1, no hands), return metric"
+def env_version(h1_model: str = DEFAULT_H1_MODEL) -> str:
+    """The env version string of the suite with this H1 model."""
+    return ENV_VERSIONS[check_h1_model(h1_model)]
+
+
+def configure(spec: TaskSpec, env_cfg: Any) -> TaskSpec:
+    """The task with a run's ``env.h1_model`` / ``env.h1_ankle_mesh`` (TaskSpec ``configure``).
+
+    The ankle mesh is resolved here, so a missing asset fails at once with `core.assets.MissingAssetError`.
+    """
+    h1_model = check_h1_model(getattr(env_cfg, "h1_model", DEFAULT_H1_MODEL))
+    mesh = ankle_mesh_path(h1_model, getattr(env_cfg, "h1_ankle_mesh", "") or None)
+    return replace(spec, make_env=partial(make_env, spec.name, h1_model=h1_model,
+                                          ankle_mesh=None if mesh is None else str(mesh)),
+                   env_version=env_version(h1_model), extra={**spec.extra, "h1_model": h1_model})
+
+
+DESCRIPTION = "Ten HumanoidBench-style Unitree H1 tasks (h1, no hands; Table 1's nine and pole), return metric"
 
 
 def suite_specs() -> tuple[str, list[TaskSpec]]:
@@ -60,7 +87,7 @@ def suite_specs() -> tuple[str, list[TaskSpec]]:
             description=info.description, env_version=ENV_VERSION, progress=progress_fn(info.name),
             extra={"gym_id": gym_id(info.name), "humanoidbench_id": f"h1-{info.name}-v0"},
             title=task_title(info.name), domain="humanoid", group=task_group(info.name),
-            order=TABLE_ORDER.index(info.name),
+            order=TABLE_ORDER.index(info.name), configure=configure,
         ))
         if gym_id(info.name) not in gymnasium.registry:  # re-import (e.g. importlib.reload) must not re-register
             gymnasium.register(id=gym_id(info.name), entry_point=ENTRY_POINT, kwargs={"task": info.name},
@@ -68,4 +95,5 @@ def suite_specs() -> tuple[str, list[TaskSpec]]:
     return DESCRIPTION, specs
 
 
-__all__ = ["ENV_VERSION", "SUITE", "TASK_NAMES", "gym_id", "make_env", "suite_specs"]
+__all__ = ["ENV_VERSION", "ENV_VERSIONS", "SUITE", "TASK_NAMES", "configure", "env_version", "gym_id", "make_env",
+           "suite_specs"]

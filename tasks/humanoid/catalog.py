@@ -1,4 +1,8 @@
-"""The humanoid suite's task table: names in the paper's order, prompts, success bars, observation sizes."""
+"""The humanoid suite's task table: names in the paper's order, prompts, success bars, observation sizes.
+
+The first nine are the MVR paper's Table 1 tasks; ``pole`` (HumanoidBench ``h1-pole-v0``, the paper's
+occlusion study, tab:occlusion_pole) is the tenth and comes last.
+"""
 
 from __future__ import annotations
 
@@ -32,15 +36,24 @@ TASK_TABLE: tuple[HumanoidTask, ...] = (
                  "H1 balances on a board resting on a fixed sphere"),
     HumanoidTask("balance_hard", "a humanoid robot balancing on the board", 800.0, 77,
                  "H1 balances on a board resting on a rolling sphere"),
+    HumanoidTask("pole", "a humanoid robot walking forward through a forest of poles", 700.0, 51,
+                 "H1 walks forward (+x) at 1 m/s through 144 poles without touching them"),
 )
 TASK_NAMES: tuple[str, ...] = tuple(t.name for t in TASK_TABLE)
-TASK_GROUPS: dict[str, tuple[str, ...]] = {
+TABLE1_GROUPS: dict[str, tuple[str, ...]] = {
     "dynamic": ("walk", "run", "stair", "slide"),
     "static": ("stand", "sit_simple", "sit_hard", "balance_simple", "balance_hard"),
 }
 """The paper's Table 1 groups (a rule between them); the table lists dynamic tasks first."""
-TABLE_ORDER: tuple[str, ...] = TASK_GROUPS["dynamic"] + TASK_GROUPS["static"]
-"""Task rows in the paper's Table 1 order (reports sort by it)."""
+TABLE1_TASKS: tuple[str, ...] = TABLE1_GROUPS["dynamic"] + TABLE1_GROUPS["static"]
+"""The nine Table 1 tasks in the paper's row order."""
+EXTRA_TASKS: tuple[str, ...] = ("pole",)
+"""Tasks outside Table 1 (pole: the appendix's occlusion study); they sort after Table 1's rows."""
+TASK_GROUPS: dict[str, tuple[str, ...]] = {
+    "dynamic": TABLE1_GROUPS["dynamic"] + ("pole",), "static": TABLE1_GROUPS["static"]}
+"""Every task's group: pole is a locomotion task, so dynamic."""
+TABLE_ORDER: tuple[str, ...] = TABLE1_TASKS + EXTRA_TASKS
+"""Task rows in the paper's Table 1 order, then the other tasks (reports sort by it)."""
 _BY_NAME = {t.name: t for t in TASK_TABLE}
 
 EPISODE_STEPS = 1000  # 20 s at 50 Hz

@@ -18,8 +18,8 @@ from gymnasium.utils import seeding
 import tasks.humanoid.scenes as scenes
 from tasks.humanoid.cameras import humanoid_rig
 from tasks.humanoid.catalog import ACTION_DIM, EPISODE_STEPS, FRAME_SKIP, check_task
-from tasks.humanoid.rewards import TASK_RULES, Quantities, balance_contact_fault
-from tasks.humanoid.robot import COM_VELOCITY_SENSOR
+from tasks.humanoid.rewards import TASK_RULES, Quantities, balance_contact_fault, pole_collision
+from tasks.humanoid.robot import COM_VELOCITY_SENSOR, DEFAULT_H1_MODEL
 
 RESET_NOISE = 0.01  # qpos += U(-0.01, 0.01)
 # sit_hard: the robot is placed at x ~ U(0.2, 0.4), y ~ U(-0.15, 0.15) m with yaw ~ U(-1.8, 1.8) rad.
@@ -33,8 +33,10 @@ class H1Env(gym.Env[np.ndarray, np.ndarray]):
 
     def __init__(self, task: str = "stand", seed: int | None = None, render_mode: str | None = None,
                  render_view: str = "az180", width: int = 224, height: int = 224,
-                 episode_steps: int = EPISODE_STEPS) -> None:
+                 episode_steps: int = EPISODE_STEPS, h1_model: str = DEFAULT_H1_MODEL,
+                 ankle_mesh: str | None = None) -> None:
         self.task = check_task(task).name
+        self.h1_model = h1_model  # "humanoidbench" (HumanoidBench's h1_pos contacts) or "menagerie"
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         views = humanoid_rig().names()
@@ -46,7 +48,7 @@ class H1Env(gym.Env[np.ndarray, np.ndarray]):
         self.render_mode, self.render_view = render_mode, render_view
         self.width, self.height, self.episode_steps = width, height, episode_steps
 
-        self.model = scenes.build_model(self.task)
+        self.model = scenes.build_model(self.task, h1_model, ankle_mesh)
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._keyframe = scenes.keyframe_qpos(self.task)
@@ -67,6 +69,10 @@ class H1Env(gym.Env[np.ndarray, np.ndarray]):
             floor, pivot, board = (mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g)
                                    for g in (scenes.FLOOR, scenes.PIVOT_GEOM, scenes.BOARD_GEOM))
             self._balance_geoms = (floor, pivot, board)
+        self._pole_geoms: tuple[np.ndarray, int] | None = None
+        if self.task == "pole":
+            poles = np.array([i for i in range(m.ngeom) if scenes.is_pole(m.geom(i).name)], dtype=np.int64)
+            self._pole_geoms = (poles, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, scenes.FLOOR))
         self._reward_fn, self._terminated_fn = TASK_RULES[self.task]
 
         self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
@@ -158,6 +164,7 @@ class H1Env(gym.Env[np.ndarray, np.ndarray]):
         fault = False
         if self._balance_geoms is not None:
             fault = balance_contact_fault(d.contact.geom, *self._balance_geoms)
+        touching = pole_collision(d.contact.geom, *self._pole_geoms) if self._pole_geoms is not None else False
         chair_xy = (float(d.xpos[self._chair, 0]), float(d.xpos[self._chair, 1])) if self._chair >= 0 else (0.0, 0.0)
         return Quantities(
             head_height=float(d.site_xpos[self._head, 2]),
@@ -170,9 +177,13 @@ class H1Env(gym.Env[np.ndarray, np.ndarray]):
             actuator_forces=d.actuator_force.copy(),
             chair_xy=chair_xy,
             balance_contact_fault=fault,
+            pole_collision=touching,
         )
 
 
-def make_env(task: str, seed: int, render: bool = False) -> H1Env:
-    """A seeded env of ``task`` (the TaskSpec ``make_env``); ``render=True`` enables ``rgb_array`` frames."""
-    return H1Env(task, seed=seed, render_mode="rgb_array" if render else None)
+def make_env(task: str, seed: int, render: bool = False, h1_model: str = DEFAULT_H1_MODEL,
+             ankle_mesh: str | None = None) -> H1Env:
+    """A seeded env of ``task`` (the TaskSpec ``make_env``); ``render=True`` enables ``rgb_array`` frames;
+    ``h1_model``/``ankle_mesh`` choose the robot's collision model (`tasks.humanoid.robot.h1_spec`)."""
+    return H1Env(task, seed=seed, render_mode="rgb_array" if render else None, h1_model=h1_model,
+                 ankle_mesh=ankle_mesh)

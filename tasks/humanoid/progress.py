@@ -19,7 +19,7 @@ BALANCE_PELVIS, BALANCE_FALL = 1.38, 0.8  # m, pelvis on the board; termination 
 SIT_PELVIS, SIT_TOLERANCE = 0.70, 0.28  # m: the sit band's centre; 0 at the standing height
 SIT_REACH = 0.5  # m, pelvis-to-chair horizontal distance where on-chair progress reaches 0
 SIT_SIMPLE_CHAIR_XY = (-0.25, 0.0)
-SPEEDS = {"walk": 1.0, "run": 5.0, "stair": 1.0, "slide": 1.0}  # m/s
+SPEEDS = {"walk": 1.0, "run": 5.0, "stair": 1.0, "slide": 1.0, "pole": 1.0}  # m/s (pole: walk's, no pole term)
 
 
 def upright(obs: np.ndarray) -> np.ndarray:

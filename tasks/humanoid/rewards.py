@@ -22,8 +22,11 @@ SIT_PELVIS_BAND = (0.68, 0.72)  # m
 SIT_CHAIR_X_BAND = (-0.19, 0.19)  # m, pelvis x relative to the chair origin
 SIT_POSTURE_BAND = (0.35, 0.45)  # m, head above the imu
 
+POLE_COLLISION_DISCOUNT = 0.1  # pole: the reward's factor while a pole touches the robot
+
 FALL_HEIGHT = 0.2  # m, pelvis z below which stand/walk/run end
 SIT_FALL_HEIGHT = 0.5
+POLE_FALL_HEIGHT = 0.5
 BALANCE_FALL_HEIGHT = 0.8
 TERRAIN_MIN_UPRIGHT = 0.1  # stair/slide end when the torso tilts past ~84°
 
@@ -50,6 +53,8 @@ class Quantities:
     """x, y of the chair body origin (sit tasks) [m]."""
     balance_contact_fault: bool = False
     """A contact that ends a balance episode (see `balance_contact_fault`)."""
+    pole_collision: bool = False
+    """pole: an active contact between a pole and anything but the floor (see `pole_collision`)."""
 
 
 # --- shared terms -------------------------------------------------------------------------------------
@@ -148,6 +153,34 @@ def balance_reward(q: Quantities) -> dict[str, float]:
     return {"reward": terms["small_control"] * terms["standing"] * terms["upright"] * terms["dont_move"], **terms}
 
 
+def collision_discount(pole_collision: bool) -> float:
+    """0.1 while a pole touches something other than the floor, else 1."""
+    return POLE_COLLISION_DISCOUNT if pole_collision else 1.0
+
+
+def pole_reward(q: Quantities) -> dict[str, float]:
+    """(0.5 · small_control · standing · upright + 0.5 · move(1 m/s)) · collision_discount (h1-pole-v0)."""
+    terms = {"small_control": small_control(q.actuator_forces), "standing": standing(q.head_height),
+             "upright": upright(q.torso_upright), "move": move(float(q.com_velocity[0]), WALK_SPEED),
+             "collision_discount": collision_discount(q.pole_collision)}
+    stand_up = terms["small_control"] * terms["standing"] * terms["upright"]
+    return {"reward": (0.5 * stand_up + 0.5 * terms["move"]) * terms["collision_discount"], **terms}
+
+
+# --- contacts ------------------------------------------------------------------------------------------
+
+def pole_collision(geom_pairs: np.ndarray, poles: np.ndarray, floor: int) -> bool:
+    """True if a contact pairs a pole geom with any geom but the floor.
+
+    ``geom_pairs`` is the (ncon, 2) array of active contact geom ids, ``poles`` the pole geom ids; the floor
+    is found by name, not assumed geom 0. Vectorised over the contacts.
+    """
+    pairs = np.asarray(geom_pairs).reshape(-1, 2)
+    is_pole = np.isin(pairs, np.asarray(poles))
+    other = np.where(is_pole[:, 0], pairs[:, 1], pairs[:, 0])
+    return bool(np.any(is_pole.any(axis=1) & (other != floor)))
+
+
 # --- terminations --------------------------------------------------------------------------------------
 
 def balance_contact_fault(geom_pairs: np.ndarray, floor: int, pivot: int, board: int) -> bool:
@@ -179,6 +212,11 @@ def fell_off_chair(q: Quantities) -> bool:
     return float(q.pelvis_pos[2]) < SIT_FALL_HEIGHT
 
 
+def fell_below_half_metre(q: Quantities) -> bool:
+    """pole: pelvis below 0.5 m."""
+    return float(q.pelvis_pos[2]) < POLE_FALL_HEIGHT
+
+
 def fell_off_board(q: Quantities) -> bool:
     """balance tasks: pelvis below 0.8 m, or a forbidden contact with the sphere or the floor."""
     return float(q.pelvis_pos[2]) < BALANCE_FALL_HEIGHT or q.balance_contact_fault
@@ -197,5 +235,6 @@ TASK_RULES: dict[str, tuple[RewardFn, TerminationFn]] = {
     "sit_hard": (sit_reward, fell_off_chair),
     "balance_simple": (balance_reward, fell_off_board),
     "balance_hard": (balance_reward, fell_off_board),
+    "pole": (pole_reward, fell_below_half_metre),
 }
 """Task name -> (reward terms, termination rule)."""

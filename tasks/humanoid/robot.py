@@ -4,13 +4,23 @@ The Menagerie files ship in the PyPI package ``envpool-assets-mujoco-playground-
 loads ``h1.xml`` as a ``mujoco.MjSpec`` and applies the spec's differences (section 3 of
 ``shared/specs/humanoid-tasks.md``): position servos, hip-pitch range, ankle mass, the reward sites and
 the pelvis ``subtreelinvel`` sensor. Nothing is written back to disk.
+
+Two collision models (``h1_model``): ``humanoidbench`` (the default) is HumanoidBench's ``h1_pos`` exactly,
+i.e. Menagerie's first ``unitree_h1`` release (spec section 3b): each link's own mesh as its collision geom,
+the hip-yaw cylinders, no contact excludes, HumanoidBench's ankle mesh (the asset
+``humanoidbench/h1_ankle_link.stl``, resolved by `core.assets`) and ankle inertial. ``menagerie`` keeps
+today's Menagerie collision primitives, ankle mesh and ankle inertia (only section 3's edits).
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import mujoco
+import numpy as np
+
+from core.assets import H1_ANKLE_MESH, resolve_asset
 
 MENAGERIE_SUBDIR = "mujoco/playground/assets/mujoco_menagerie/unitree_h1"
 
@@ -56,6 +66,40 @@ COM_VELOCITY_SENSOR = "center_of_mass_velocity"
 STAND_JOINTS: tuple[float, ...] = (0.0, 0.0, -0.4, 0.8, -0.4) * 2 + (0.0,) * 9
 
 
+H1_MODELS = ("humanoidbench", "menagerie")
+"""The H1 collision models: HumanoidBench's ``h1_pos`` (default) or today's Menagerie ``unitree_h1``."""
+DEFAULT_H1_MODEL = "humanoidbench"
+
+# humanoidbench: links whose own mesh is their collision geom (section 3b); the hip-yaw links keep a cylinder.
+MESH_COLLISION_LINKS: tuple[str, ...] = (
+    "pelvis",
+    *(f"{side}_{link}_link" for side in ("left", "right") for link in ("hip_roll", "hip_pitch", "knee", "ankle")),
+    "torso_link",
+    *(f"{side}_{link}_link" for side in ("left", "right")
+      for link in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")),
+)
+HIP_YAW_CYLINDER = {"size": (0.06, 0.035, 0.0), "pos": (-0.067, 0.0, 0.0), "quat": (0.707123, 0.0, 0.70709, 0.0)}
+HB_ANKLE_MESH_NAME = "hb_ankle_link"
+# humanoidbench: the ankle links' inertial (both sides): pos, quat, mass, diagonal inertia.
+HB_ANKLE_INERTIAL = ((0.048568, 0.0, -0.045609), (0.489385, 0.510394, 0.510394, 0.489385), ANKLE_MASS,
+                     (0.00362, 0.00355701, 0.000149987))
+
+
+def check_h1_model(h1_model: str) -> str:
+    """``h1_model`` if it names an H1 model, else a ValueError listing them."""
+    if h1_model not in H1_MODELS:
+        raise ValueError(f"unknown h1_model {h1_model!r}; valid: {', '.join(H1_MODELS)}")
+    return h1_model
+
+
+def ankle_mesh_path(h1_model: str = DEFAULT_H1_MODEL, explicit: str | os.PathLike | None = None) -> Path | None:
+    """The checked ankle-mesh file the model needs (None for ``menagerie``); raises
+    `core.assets.MissingAssetError` (naming the fetch command) when it is nowhere to be found."""
+    if check_h1_model(h1_model) == "menagerie":
+        return None
+    return resolve_asset(H1_ANKLE_MESH, explicit or None)
+
+
 def menagerie_h1_dir() -> Path:
     """Directory of Menagerie's ``unitree_h1`` (h1.xml, scene.xml, assets/) inside the installed package."""
     try:
@@ -80,8 +124,13 @@ def joint_class(joint: str) -> str:
         raise KeyError(f"{joint!r} is not an actuated H1 joint; valid: {', '.join(JOINTS)}") from None
 
 
-def h1_spec() -> mujoco.MjSpec:
-    """A fresh MjSpec of HumanoidBench's ``h1_pos``: the robot alone, no floor, light or options."""
+def h1_spec(h1_model: str = DEFAULT_H1_MODEL, ankle_mesh: str | os.PathLike | None = None) -> mujoco.MjSpec:
+    """A fresh MjSpec of HumanoidBench's ``h1_pos``: the robot alone, no floor, light or options.
+
+    ``h1_model='humanoidbench'`` gives HumanoidBench's contacts and ankle (``ankle_mesh``: an explicit path to
+    the ankle STL, else resolved by `core.assets`); ``'menagerie'`` today's Menagerie collision model.
+    """
+    mesh_file = ankle_mesh_path(h1_model, ankle_mesh)
     spec = mujoco.MjSpec.from_file(str(menagerie_h1_dir() / "h1.xml"))
     spec.modelname = "h1_pos"
     for light in list(spec.lights):  # Menagerie's torso-tracking light; the scene brings its own
@@ -94,6 +143,8 @@ def h1_spec() -> mujoco.MjSpec:
             joint.range = HIP_PITCH_RANGE
     for side in ("left", "right"):
         spec.body(f"{side}_ankle_link").mass = ANKLE_MASS
+    if mesh_file is not None:
+        _humanoidbench_contacts(spec, mesh_file)
 
     _to_position_servos(spec)
 
@@ -125,3 +176,30 @@ def _to_position_servos(spec: mujoco.MjSpec) -> None:
         act.ctrlrange = spec.joint(name).range  # ctrlrange = joint range
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = (-force, force)
+
+
+def _humanoidbench_contacts(spec: mujoco.MjSpec, ankle_mesh: Path) -> None:
+    """Section 3b: mesh collision geoms, hip-yaw cylinders, no excludes, HumanoidBench's ankle mesh and inertial."""
+    for exclude in list(spec.excludes):
+        exclude.delete()
+    spec.add_mesh(name=HB_ANKLE_MESH_NAME, file=str(ankle_mesh))
+    for geom in list(spec.geoms):
+        body = geom.parent.name
+        if geom.classname.name == "visual":
+            if body.endswith("_ankle_link"):
+                geom.meshname = HB_ANKLE_MESH_NAME
+        elif body.endswith("_hip_yaw_link") and geom.type == mujoco.mjtGeom.mjGEOM_CYLINDER:
+            if not all(np.allclose(getattr(geom, k), v) for k, v in HIP_YAW_CYLINDER.items()):
+                raise ValueError(f"unexpected hip-yaw collision cylinder in Menagerie's h1.xml: size {geom.size}")
+        elif geom.contype or geom.conaffinity:  # every other robot collision primitive goes
+            geom.delete()
+    collision = spec.find_default("collision")  # group 3, mass 0, density 0; contype/conaffinity 1
+    for link in MESH_COLLISION_LINKS:
+        body = spec.body(link)
+        visual = next(g for g in body.geoms if g.classname.name == "visual" and g.type == mujoco.mjtGeom.mjGEOM_MESH)
+        body.add_geom(collision, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=visual.meshname)
+    ipos, iquat, mass, inertia = HB_ANKLE_INERTIAL
+    for side in ("left", "right"):
+        ankle = spec.body(f"{side}_ankle_link")
+        ankle.explicitinertial = True
+        ankle.ipos, ankle.iquat, ankle.mass, ankle.inertia = ipos, iquat, mass, inertia

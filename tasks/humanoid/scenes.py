@@ -1,4 +1,4 @@
-"""The nine task scenes composed in code around the H1: floor, light, sky, stairs, slides, chair, board.
+"""The ten task scenes composed in code around the H1: floor, light, sky, stairs, slides, chair, board, poles.
 
 Geometry, masses and physics options follow sections 0 and 2 of ``shared/specs/humanoid-tasks.md``.
 World geoms are added to the world body, so the floor is geom 0 as in HumanoidBench; the rewards
@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from tasks.humanoid.catalog import check_task
-from tasks.humanoid.robot import STAND_JOINTS, h1_spec
+from tasks.humanoid.robot import DEFAULT_H1_MODEL, STAND_JOINTS, ankle_mesh_path, h1_spec
 
 FLOOR = "floor"
 CHAIR = "chair"
@@ -49,6 +49,27 @@ CHAIR_MASS, CHAIR_COM = 15.748, (-0.059, 0.0, 0.480)
 # Balance: a 19.8 kg board on a 20.58 kg sphere of radius 0.17 m.
 BOARD_HALF, BOARD_Z, BOARD_MASS = (0.15, 0.55, 0.03), 0.37, 19.8
 PIVOT_RADIUS, PIVOT_MASS = 0.17, 20.58
+# h1_model='humanoidbench': the props' inertials of HumanoidBench's compiled model (section 3b), body frame:
+# mass [kg], ipos [m], iquat, diagonal inertia [kg·m²]. The menagerie option keeps the values above.
+HB_PROP_INERTIALS: dict[str, tuple[float, tuple[float, ...], tuple[float, ...], tuple[float, ...]]] = {
+    CHAIR: (15.748, (-0.0591212, 0.0, 0.4796647), (0.9493954, 0.0, -0.3140832, 0.0), (1.0244853, 0.925289, 0.5463976)),
+    BOARD: (19.8, (0.0, 0.0, 0.0), (0.5, 0.5, -0.5, 0.5), (2.145, 2.00244, 0.15444)),
+    PIVOT: (20.5795, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.2378993, 0.2378993, 0.2378993)),
+}
+
+# Poles: 41 rows of static vertical cylinders, row i at x = i m; odd rows at y = ±0.75, ±2.25, even rows at
+# y = 0, ±1.5 (144 poles, named pole_<row>_<k>), fenced by translucent barriers (name, centre, half-size).
+POLE_ROWS = 41
+POLE_RADIUS, POLE_HALF_HEIGHT = 0.05, 1.0  # m; centred at z = 1, so they stand on the floor
+POLE_Y_ODD, POLE_Y_EVEN = (-2.25, -0.75, 0.75, 2.25), (-1.5, 0.0, 1.5)
+POLE_PREFIX = "pole_"
+POLE_RGBA = (0.5, 0.5, 0.5, 1.0)
+POLE_BARRIER_RGBA = (0.5, 0.5, 0.5, 0.2)
+POLE_BARRIERS = (
+    ("pole_barrier_left", (20.0, 3.15, 1.0), (20.75, 0.15, 1.0)),
+    ("pole_barrier_right", (20.0, -3.15, 1.0), (20.75, 0.15, 1.0)),
+    ("pole_barrier_back", (-0.6, 0.0, 1.0), (0.15, 3.0, 1.0)),
+)
 
 # Keyframe pelvis positions and object poses (spec section 0, "Keyframes").
 PELVIS_STAND = (0.0, 0.0, 0.98)
@@ -171,6 +192,27 @@ def add_balance(spec: mujoco.MjSpec, *, free_pivot: bool) -> None:
                    material="pivot", mass=0.0)
 
 
+def pole_positions() -> list[tuple[str, float, float]]:
+    """(name, x, y) of every pole, row by row: ``pole_<row>_<k>`` with row 1..41 and k from -y to +y."""
+    return [(f"{POLE_PREFIX}{row}_{k}", float(row), y) for row in range(1, POLE_ROWS + 1)
+            for k, y in enumerate(POLE_Y_ODD if row % 2 else POLE_Y_EVEN)]
+
+
+def is_pole(geom_name: str) -> bool:
+    """Whether a geom name is one of the poles (not a barrier)."""
+    return geom_name.startswith(POLE_PREFIX) and not geom_name.startswith("pole_barrier")
+
+
+def add_poles(spec: mujoco.MjSpec) -> None:
+    """The forest: 144 static grey cylinders (radius 0.05 m, 2 m tall) and three translucent barriers."""
+    for name, x, y in pole_positions():
+        spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_CYLINDER, pos=(x, y, POLE_HALF_HEIGHT),
+                                size=(POLE_RADIUS, POLE_HALF_HEIGHT, 0.0), rgba=POLE_RGBA)
+    for name, centre, half in POLE_BARRIERS:
+        spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=centre, size=half,
+                                rgba=POLE_BARRIER_RGBA)
+
+
 def keyframe_qpos(task: str) -> np.ndarray:
     """The task's reset keyframe: robot (pelvis pos, quat, 19 joints), then free objects (pos, quat)."""
     check_task(task)
@@ -185,10 +227,13 @@ def keyframe_qpos(task: str) -> np.ndarray:
     return np.concatenate([np.asarray(p, dtype=np.float64) for p in parts])
 
 
-def build_spec(task: str) -> mujoco.MjSpec:
-    """The full MjSpec of a task: H1, world, task props, physics options and the ``home`` keyframe."""
+def build_spec(task: str, h1_model: str = DEFAULT_H1_MODEL, ankle_mesh: str | None = None) -> mujoco.MjSpec:
+    """The full MjSpec of a task: H1, world, task props, physics options and the ``home`` keyframe.
+
+    ``h1_model='humanoidbench'`` also gives the props HumanoidBench's compiled inertials (`HB_PROP_INERTIALS`).
+    """
     check_task(task)
-    spec = h1_spec()
+    spec = h1_spec(h1_model, ankle_mesh)
     spec.modelname = f"h1_{task}"
     set_physics_options(spec)
     add_world(spec)
@@ -200,17 +245,32 @@ def build_spec(task: str) -> mujoco.MjSpec:
         add_chair(spec, free=task == "sit_hard")
     elif task.startswith("balance"):
         add_balance(spec, free_pivot=task == "balance_hard")
+    elif task == "pole":
+        add_poles(spec)
+    if h1_model == "humanoidbench":
+        set_humanoidbench_inertials(spec)
     spec.add_key(name="home", qpos=keyframe_qpos(task).tolist())
     return spec
 
 
+def set_humanoidbench_inertials(spec: mujoco.MjSpec) -> None:
+    """The props' inertials as HumanoidBench's compiled model has them (spec section 3b), where present."""
+    for name, (mass, ipos, iquat, inertia) in HB_PROP_INERTIALS.items():
+        body = spec.body(name)
+        if body is not None:
+            body.explicitinertial = True
+            body.mass, body.ipos, body.iquat, body.inertia = mass, ipos, iquat, inertia
+
+
 @cache
-def _compiled(task: str) -> mujoco.MjModel:
-    return build_spec(task).compile()
+def _compiled(task: str, h1_model: str, ankle_mesh: str | None) -> mujoco.MjModel:
+    return build_spec(task, h1_model, ankle_mesh).compile()
 
 
-def build_model(task: str) -> mujoco.MjModel:
-    """A compiled MjModel of the task (compiled once per process and task, then copied: meshes are slow)."""
+def build_model(task: str, h1_model: str = DEFAULT_H1_MODEL, ankle_mesh: str | None = None) -> mujoco.MjModel:
+    """A compiled MjModel of the task (compiled once per process, task, model and mesh file, then copied:
+    meshes are slow). ``ankle_mesh``: an explicit ankle STL path, else resolved by `core.assets`."""
     import copy
 
-    return copy.deepcopy(_compiled(task))
+    mesh = ankle_mesh_path(h1_model, ankle_mesh)  # resolved (and checked) first: the cache keys on the file
+    return copy.deepcopy(_compiled(task, h1_model, None if mesh is None else str(mesh)))
