@@ -88,6 +88,7 @@ def asset_spec(name: str) -> AssetSpec:
 
 
 def sha256_file(path: Path, chunk: int = 1 << 20) -> str:
+    """Hex sha256 of a file, read in blocks (assets, weights and checkpoint files all use this one)."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         while block := f.read(chunk):

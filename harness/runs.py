@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from core.assets import sha256_file
 from harness.config import RunConfig, flatten, to_dict
 
 if TYPE_CHECKING:
@@ -385,13 +386,7 @@ class CheckpointDamaged(RunDirError):
     """A checkpoint whose files do not match the sizes and sha256 digests its state.json lists."""
 
 
-def file_sha256(path: Path) -> str:
-    """Hex sha256 of a file, read in 1 MiB blocks."""
-    h = hashlib.sha256()
-    with path.open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+file_sha256 = sha256_file
 
 
 def json_digest(obj: Any) -> str:

@@ -18,7 +18,6 @@ to a ``<file>.json`` sidecar, and a cached file that no longer matches its sidec
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import re
@@ -31,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from core.assets import CACHE_ENV, cache_root
+from core.assets import CACHE_ENV, cache_root, sha256_file
 from core.registry import UnknownNameError
 
 APPROX_TOLERANCE = 0.10
@@ -260,11 +259,8 @@ def _resolve_any(name: str, names: tuple[str, ...]) -> Path:
 
 
 def sha256_of(path: Path, chunk: int = 1 << 22) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        while block := f.read(chunk):
-            h.update(block)
-    return h.hexdigest()
+    """Hex sha256 of a weights file (`core.assets.sha256_file` with larger blocks)."""
+    return sha256_file(path, chunk)
 
 
 def _sidecar(path: Path) -> Path:
