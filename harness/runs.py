@@ -263,12 +263,8 @@ class RunDir:
         """Fail when the directory holds a run of a different config (so results never mix)."""
         if not self.config_path.is_file():
             return
-        stored = flatten(read_json(self.config_path))
-        new = flatten(to_dict(cfg))
-        diff = [
-            k for k in sorted(set(stored) | set(new))
-            if not any(k == p or k.startswith(p) for p in NON_IDENTITY_KEYS) and stored.get(k) != new.get(k)
-        ]
+        stored, new = identity(read_json(self.config_path)), identity(to_dict(cfg))
+        diff = [k for k in sorted(set(stored) | set(new)) if stored.get(k) != new.get(k)]
         if diff:
             shown = "; ".join(f"{k}: stored {stored.get(k)!r}, now {new.get(k)!r}" for k in diff[:6])
             raise RunDirError(
@@ -386,7 +382,6 @@ class CheckpointDamaged(RunDirError):
     """A checkpoint whose files do not match the sizes and sha256 digests its state.json lists."""
 
 
-file_sha256 = sha256_file
 
 
 def json_digest(obj: Any) -> str:
@@ -423,7 +418,7 @@ class CheckpointWriter:
 
     def commit(self, state: dict[str, Any]) -> None:
         """Write ``state.json`` last (with the file list and its own digest) and swap folders."""
-        files = {p.name: {"size": p.stat().st_size, "sha256": file_sha256(p)}
+        files = {p.name: {"size": p.stat().st_size, "sha256": sha256_file(p)}
                  for p in sorted(self.tmp.iterdir()) if p.is_file()}
         state = {**state, "files": files}
         state["digest"] = json_digest(state)
@@ -464,7 +459,7 @@ def verify_checkpoint(ckpt: Path) -> dict[str, Any]:
         size = path.stat().st_size
         if size != rec["size"]:
             raise CheckpointDamaged(f"{ckpt.name}/{name} has {size} bytes, {rec['size']} were written")
-        if file_sha256(path) != rec["sha256"]:
+        if sha256_file(path) != rec["sha256"]:
             raise CheckpointDamaged(f"{ckpt.name}/{name} fails its sha256 check")
     return state
 

@@ -18,8 +18,7 @@ import numpy as np
 def shaped_reward(r_task: np.ndarray, r_vlm: np.ndarray | float, weight: float, task_scale: float = 1.0,
                   bonus: np.ndarray | None = None) -> np.ndarray:
     """Eq. (8): ``task_scale * r_task + weight * r_vlm (+ bonus)``, float32[B]."""
-    out = task_scale * np.asarray(r_task, np.float32) + weight * (
-        np.asarray(r_vlm, np.float32) if isinstance(r_vlm, np.ndarray) else r_vlm)
+    out = task_scale * np.asarray(r_task, np.float32) + weight * np.asarray(r_vlm, np.float32)
     if bonus is not None:
         out = out + np.asarray(bonus, np.float32)
     return np.asarray(out, np.float32)

@@ -387,7 +387,6 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
         from dataclasses import replace
 
         cfg = replace(cfg, steps=task.paper_budget)
-    cfg.method_info.check_variant(cfg.variant)
     unit = agent_lib.rollout_transitions(cfg)  # the agent collects whole rollouts of this many transitions
     if cfg.steps % unit:
         from dataclasses import replace

@@ -43,10 +43,5 @@ METHODS.register("furl", Furl, config=FurlConfig, title="FuRL",
                              "relay RL")
 
 
-def check_variant(method: str, variant: str | None) -> None:
-    """Fail with the valid variants when ``variant`` is not one of ``method``'s."""
-    METHODS.info(method).check_variant(variant)
-
-
 __all__ = ["METHODS", "AgentSpec", "BatchReward", "Episode", "MethodInfo", "RelaySpec", "RewardMethod", "Segment",
-           "UpdateReport", "check_variant"]
+           "UpdateReport"]

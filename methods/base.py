@@ -8,6 +8,7 @@ Methods never import the runtime; they read the run's config through the attribu
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -128,7 +129,7 @@ class RelaySpec:
     """Seed of its agent, its buffer view's sampler and its noise."""
 
 
-class RewardMethod:
+class RewardMethod(ABC):
     """A reward method: r = r_task + weight * reward(states); learns from episodes and rendered segments."""
 
     name: str = ""
@@ -157,9 +158,9 @@ class RewardMethod:
         """The method's own config section (``cfg.mvr`` for MVR; None for a method without one)."""
         self.sparse_task_reward = cfg.variant == "sparse"
 
+    @abstractmethod
     def reward(self, states: np.ndarray) -> np.ndarray:
         """r_VLM of a batch of states float32[B, obs_dim] -> float32[B] (vectorised)."""
-        raise NotImplementedError
 
     def on_episode(self, episode: Episode) -> None:  # noqa: B027  (optional hook)
         """Called for every finished training episode."""

@@ -258,9 +258,6 @@ def _resolve_any(name: str, names: tuple[str, ...]) -> Path:
     raise MissingWeightsError(name, tried, first.fetch_command, first.env_var)
 
 
-def sha256_of(path: Path, chunk: int = 1 << 22) -> str:
-    """Hex sha256 of a weights file (`core.assets.sha256_file` with larger blocks)."""
-    return sha256_file(path, chunk)
 
 
 def _sidecar(path: Path) -> Path:
@@ -283,7 +280,7 @@ def verify_file(path: Path, spec: WeightSpec) -> dict[str, Any]:
     size = path.stat().st_size
     if spec.size is not None and size != spec.size:
         raise WeightsVerificationError(f"{path}: {size} bytes, expected {spec.size} for {spec.name}")
-    digest = sha256_of(path)
+    digest = sha256_file(path, 1 << 22)
     if spec.sha256 is not None and digest != spec.sha256.lower():
         raise WeightsVerificationError(f"{path}: sha256 {digest}, expected {spec.sha256} for {spec.name}")
     if spec.approx_size and abs(size - spec.approx_size) > APPROX_TOLERANCE * spec.approx_size:

@@ -30,9 +30,7 @@ Run directories of value axes (why runs never collide)
 
 from __future__ import annotations
 
-import hashlib
 import itertools
-import json
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
@@ -42,7 +40,7 @@ from typing import Any
 from core.config import ConfigError, flatten, to_dict
 from experiments import GRIDS, Block
 from harness.config import RunConfig, resolve_config, section_owner
-from harness.runs import LABEL_SEP, NON_IDENTITY_KEYS, run_dir
+from harness.runs import LABEL_SEP, config_digest, run_dir
 from harness.sweep.spec import SweepError, SweepSpec, canonical_block, for_method, merged_overrides
 
 LABEL_ALIASES = {"agent.name": "agent", "vlm.backbone": "backbone"}
@@ -84,10 +82,7 @@ def _get(cfg: Any, key: str) -> Any:
 
 def run_id(cfg: RunConfig) -> str:
     """Stable id of a run: 10 hex digits of SHA-256 over the canonical JSON of the config minus out and log.*."""
-    flat = {k: v for k, v in flatten(to_dict(cfg)).items()
-            if not any(k == p or k.startswith(p) for p in NON_IDENTITY_KEYS)}
-    blob = json.dumps(flat, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:10]
+    return config_digest(cfg)[:10]  # the digest checkpoints carry: one definition of a run's identity
 
 
 @dataclass(frozen=True)
