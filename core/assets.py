@@ -163,7 +163,7 @@ def fetch_asset(name: str, url: str | None = None, progress: bool = True) -> Pat
                         bar.update(len(block))
                 if bar is not None:
                     bar.close()
-        except OSError as err:  # no network, a bad URL, a full disk
+        except (OSError, ValueError) as err:  # no network, a bad or malformed URL, a full disk
             raise AssetError(f"download of {name!r} from {url or spec.url} failed: {err}; nothing was saved") from err
         if h.hexdigest() != spec.sha256:
             raise AssetError(f"download of {name!r} from {url or spec.url} has sha256 {h.hexdigest()}, expected "

@@ -13,6 +13,7 @@ import dataclasses
 import inspect
 import json
 import math
+import tempfile
 import tomllib
 import types
 import typing
@@ -103,8 +104,31 @@ def describe_type(typ: Any) -> str:
 # ----------------------------------------------------------------------------------------------
 
 
+def _as_int(raw: Any) -> int:
+    """An int from an int, an integral float (``1e6`` in TOML) or text (``1_000``, ``1e4``); a bool is no int."""
+    if isinstance(raw, bool):
+        raise ValueError
+    if isinstance(raw, int):
+        return raw
+    if isinstance(raw, float):
+        if not raw.is_integer():
+            raise ValueError
+        return int(raw)
+    if isinstance(raw, str):
+        text = raw.strip().replace("_", "")
+        try:
+            return int(text)
+        except ValueError:
+            return _as_int(float(text))
+    raise TypeError
+
+
 def parse_value(key: str, typ: Any, raw: Any) -> Any:
-    """Convert a CLI string (or a file value) to the field's type; fail naming the key and valid values."""
+    """Convert a CLI string or a file value to the field's type; fail naming the key and valid values.
+
+    File values must have the field's kind: a number or text for a number, text or a number for text, a bool
+    (or its spelling) for a bool; a list only where a list belongs, and never a bool where a number belongs.
+    """
     origin = get_origin(typ)
     if origin in (typing.Union, types.UnionType):
         args = [a for a in get_args(typ) if a is not type(None)]
@@ -113,43 +137,42 @@ def parse_value(key: str, typ: Any, raw: Any) -> Any:
         return parse_value(key, args[0], raw)
     if origin is Literal:
         choices = get_args(typ)
-        if raw not in choices:
+        if not isinstance(raw, str | int | float) or raw not in choices:
             raise ConfigError(f"{key}={raw!r} is not valid; choose one of: {', '.join(map(str, choices))}")
         return raw
-    if origin is tuple:
-        try:
-            items = raw if isinstance(raw, list | tuple) else [s for s in str(raw).replace(" ", "").split(",") if s]
-            if get_args(typ)[0] is str:
-                return tuple(str(x) for x in items)
-            return tuple(int(x) for x in items)
-        except (TypeError, ValueError):
-            raise ConfigError(f"{key}={raw!r} is not valid; expected {describe_type(typ)}") from None
     try:
+        if origin is tuple:
+            if isinstance(raw, str):
+                items: Any = [s for s in raw.replace(" ", "").split(",") if s]
+            elif isinstance(raw, list | tuple):
+                items = raw
+            else:
+                raise TypeError
+            if get_args(typ)[0] is str:
+                if not all(isinstance(x, str) for x in items):
+                    raise TypeError
+                return tuple(items)
+            return tuple(_as_int(x) for x in items)
         if typ is bool:
             if isinstance(raw, bool):
                 return raw
-            low = str(raw).lower()
+            if not isinstance(raw, str):
+                raise TypeError
+            low = raw.strip().lower()
             if low in ("1", "true", "yes", "on"):
                 return True
             if low in ("0", "false", "no", "off"):
                 return False
             raise ValueError
         if typ is int:
-            if isinstance(raw, bool):
-                raise ValueError
-            if isinstance(raw, str):
-                as_float = float(raw.replace("_", ""))
-                if as_float != int(as_float):
-                    raise ValueError
-                return int(as_float)
-            if isinstance(raw, float) and raw != int(raw):
-                raise ValueError
-            return int(raw)
+            return _as_int(raw)
         if typ is float:
-            if isinstance(raw, bool):
-                raise ValueError
+            if isinstance(raw, bool) or not isinstance(raw, int | float | str):
+                raise TypeError
             return float(raw)
         if typ is str:
+            if isinstance(raw, bool) or not isinstance(raw, str | int | float):
+                raise TypeError
             return str(raw)
     except (TypeError, ValueError, OverflowError):  # OverflowError: int("inf")
         raise ConfigError(f"{key}={raw!r} is not valid; expected {describe_type(typ)}") from None
@@ -208,18 +231,45 @@ def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+JSON_KINDS = {list: "an array", type(None): "null", str: "a string", bool: "a boolean", int: "a number",
+              float: "a number"}
+
+
+def read_table(path: str | Path, what: str = "config file") -> dict[str, Any]:
+    """The top-level table of a TOML or JSON file (``.json``: JSON, ``.toml``: TOML); every problem with the file
+    (missing, a directory, another suffix, unreadable, not text, not parseable, not a table) is one ConfigError
+    naming ``what`` and the file."""
+    p = Path(path).expanduser()
+    name = repr(str(p))
+    if p.is_dir():
+        raise ConfigError(f"{what} {name} is a directory; expected a .toml or .json file")
+    if not p.is_file():
+        raise ConfigError(f"{what} {name} does not exist")
+    kind = {".json": "JSON", ".toml": "TOML"}.get(p.suffix.lower())
+    if kind is None:
+        raise ConfigError(f"{what} {name} is neither .toml nor .json; name it *.toml (TOML) or *.json (JSON)")
+    try:
+        raw = p.read_bytes()
+    except OSError as err:
+        raise ConfigError(f"{what} {name} cannot be read: {err.strerror or err}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"{what} {name} is not a {kind} text file: byte {err.start} is not UTF-8 text "
+                          f"(a binary file?)") from None
+    try:
+        data = json.loads(text) if kind == "JSON" else tomllib.loads(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as err:
+        raise ConfigError(f"{what} {name} is not valid {kind}: {err}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{what} {name} must hold a table of keys (a JSON object), not "
+                          f"{JSON_KINDS.get(type(data), type(data).__name__)}")
+    return data
+
+
 def load_config_file(path: str | Path) -> dict[str, Any]:
     """Read a TOML or JSON config file (nested tables or dotted keys) into dotted overrides."""
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"config file {str(p)!r} does not exist")
-    text = p.read_text()
-    try:
-        data = json.loads(text) if p.suffix == ".json" else tomllib.loads(text)
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as err:
-        kind = "JSON" if p.suffix == ".json" else "TOML"
-        raise ConfigError(f"config file {str(p)!r} is not valid {kind}: {err}") from None
-    return flatten(data)
+    return flatten(read_table(path, "config file"))
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:
@@ -239,11 +289,18 @@ def section_prefix(obj: Any) -> str:
 
 
 MAX_INT = 10**12
-"""The largest integer a config field may hold: 1e12 environment steps are far past any paper budget."""
+"""The largest magnitude a numeric config field may hold: 1e12 environment steps are far past any paper budget."""
+MAX_SIZE = 10**8
+"""The largest capacity of a buffer or dataset in rows (the paper's replay buffer holds 1e6)."""
+MAX_BATCH = 1 << 20
+"""The largest batch of a gradient step or an encoding pass."""
+MAX_WIDTH = 1 << 14
+"""The largest hidden width of a network layer."""
 
 
 def check_numbers(obj: Any, prefix: str = "") -> None:
-    """Every float field of a config tree is finite (NaN/inf would train to a fake result), every int sane."""
+    """Every float field of a config tree is finite (NaN/inf would train to a fake result), every number sane
+    (at most `MAX_INT` in magnitude: a weight of 1e300 overflows rewards as surely as an infinite one)."""
     for f in fields(obj):
         value = getattr(obj, f.name)
         key = prefix + f.name
@@ -251,7 +308,7 @@ def check_numbers(obj: Any, prefix: str = "") -> None:
             check_numbers(value, key + ".")
         elif isinstance(value, float) and not math.isfinite(value):
             raise ConfigError(f"{key} must be a finite number, got {value}")
-        elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAX_INT:
+        elif isinstance(value, int | float) and not isinstance(value, bool) and abs(value) > MAX_INT:
             raise ConfigError(f"{key} must be at most {MAX_INT:.0e} in magnitude, got {value:.3g}")
 
 
@@ -261,6 +318,22 @@ def positive(obj: Any, *names: str) -> None:
         v = getattr(obj, n)
         if v <= 0:
             raise ConfigError(f"{section_prefix(obj)}{n} must be a positive integer, got {v}")
+
+
+def positive_number(obj: Any, *names: str) -> None:
+    """Each named (float) field is > 0."""
+    for n in names:
+        v = getattr(obj, n)
+        if v <= 0:
+            raise ConfigError(f"{section_prefix(obj)}{n} must be > 0, got {v}")
+
+
+def at_most(obj: Any, hi: int, *names: str) -> None:
+    """Each named field is <= ``hi`` (a sane bound: a typo of a few zeros would hang or exhaust memory)."""
+    for n in names:
+        v = getattr(obj, n)
+        if v > hi:
+            raise ConfigError(f"{section_prefix(obj)}{n} must be at most {hi:,}, got {v:,}")
 
 
 def non_negative(obj: Any, *names: str) -> None:
@@ -280,15 +353,41 @@ def in_range(obj: Any, name: str, lo: float, hi: float, low_open: bool = False) 
         raise ConfigError(f"{section_prefix(obj)}{name} must be in {bracket}{lo}, {hi}], got {v}")
 
 
-def layer_widths(obj: Any, name: str) -> None:
-    """A non-empty tuple of positive layer widths."""
+def layer_widths(obj: Any, name: str, example: str = "256,256") -> None:
+    """A non-empty tuple of at most 16 positive layer widths, each at most `MAX_WIDTH`."""
     v = getattr(obj, name)
     if not v or any(w <= 0 for w in v):
-        raise ConfigError(f"{section_prefix(obj)}{name} must be positive layer widths, e.g. 256,256; got {v}")
+        raise ConfigError(f"{section_prefix(obj)}{name} must be positive layer widths, e.g. {example}; got {v}")
+    if len(v) > 16 or max(v) > MAX_WIDTH:
+        raise ConfigError(f"{section_prefix(obj)}{name} must be at most 16 layers of at most {MAX_WIDTH:,} units, "
+                          f"got {v}")
 
 
 def device_name(obj: Any, name: str = "device") -> None:
     """``auto``, ``cpu``, ``cuda`` or ``cuda:N``."""
     v = getattr(obj, name)
-    if not (v in ("auto", "cpu", "cuda") or v.startswith("cuda:")):
+    if not (v in ("auto", "cpu", "cuda") or (v.startswith("cuda:") and v[5:].isdigit())):
         raise ConfigError(f"{section_prefix(obj)}{name} must be auto, cpu, cuda or cuda:N; got {v!r}")
+
+
+def writable_dir(key: str, path: str) -> None:
+    """``path`` is, or can be made, a directory this process writes in: not a file, not under a file, writable.
+
+    Nothing is created: the nearest existing folder is probed with an anonymous temporary file.
+    """
+    if not str(path).strip():
+        raise ConfigError(f"{key} must be a directory path, got {path!r}")
+    p = Path(path).expanduser()
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"{key}={path!r} is a file, not a directory")
+    base = p.absolute()
+    while not base.exists() and base != base.parent:
+        base = base.parent
+    if not base.is_dir():
+        raise ConfigError(f"{key}={path!r} is under a file ({str(base)!r}), so no directory can be made there")
+    try:
+        with tempfile.TemporaryFile(dir=base):
+            pass
+    except OSError as err:
+        raise ConfigError(f"{key}={path!r} is not writable: cannot create files in {str(base)!r} "
+                          f"({err.strerror or err})") from None

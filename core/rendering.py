@@ -13,6 +13,17 @@ from typing import Literal
 import mujoco  # core/__init__ has chosen MUJOCO_GL before this first import
 import numpy as np
 
+from core.registry import UnknownNameError
+
+
+class UnknownViewError(UnknownNameError):
+    """A camera view the rig does not have (a KeyError, as before; the CLI prints it as one line)."""
+
+    def __init__(self, name: str, choices: list[str]) -> None:
+        super().__init__("view", name, choices)
+        self.args = (f"unknown view {name!r}; this rig has: {', '.join(choices)}",)
+
+
 # Everything mj_setState needs to reproduce a frame: positions, velocities, actuator and mocap state.
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 
@@ -67,7 +78,7 @@ class CameraRig:
         for v in self.views:
             if v.name == name:
                 return v
-        raise KeyError(f"unknown view {name!r}; this rig has: {', '.join(self.names())}")
+        raise UnknownViewError(name, self.names())
 
     def mvr_views(self) -> list[str]:
         return list(self.default_views) or self.names()

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 __all__ = ["ABLATION_TASKS", "CW10_SEEDS", "GRIDS", "HUMANOID_SEEDS", "HUMANOID_TABLE1_TASKS", "MAIN_METHODS",
-           "PAPER_GRID", "Block", "Grid"]
+           "ORACLE_TASKS", "PAPER_GRID", "Block", "Grid"]
 
 
 @dataclass(frozen=True)
@@ -29,6 +29,8 @@ class Block:
     variants: tuple[str | None, ...] = (None,)
     axes: tuple[tuple[str, tuple[Any, ...]], ...] = ()
     seeds: tuple[int, ...] = (0,)
+    sets: tuple[tuple[str, Any], ...] = ()
+    """Fixed (dotted key, value) overrides of every run of the block: part of the study, not a labelled axis."""
 
 
 @dataclass(frozen=True)
@@ -70,6 +72,19 @@ def _cw10(methods: Sequence[str], variants: Sequence[str | None]) -> Block:
     return Block(suites=("cw10",), methods=tuple(methods), variants=tuple(variants), seeds=CW10_SEEDS)
 
 
+ORACLE_TASKS = ("window-close", "handle-press-side")
+"""CW10 tasks of the oracle study, two that sparse TQC does not learn in 10^5 steps (issue 16)."""
+ORACLE_SEEDS = (0, 1, 2)
+ORACLE_VLM = (("vlm.backbone", "synthetic"), ("vlm.synthetic_bias", "az000=0.3"), ("vlm.synthetic_noise", 0.05))
+"""The oracle study's VLM: the synthetic instrument, a 0.3 score bias on one view (az000), noise 0.05."""
+
+
+def _oracle(method: str, variant: str, axes: tuple[tuple[str, tuple[Any, ...]], ...] = ()) -> Block:
+    sets = ORACLE_VLM if method != "task-only" else ()
+    return Block(suites=("cw10",), tasks=ORACLE_TASKS, methods=(method,), variants=(variant,), axes=axes,
+                 seeds=ORACLE_SEEDS, sets=sets)
+
+
 GRIDS: dict[str, Grid] = {g.name: g for g in (
     Grid("main", "Tables 1-2: MVR, TQC (task-only), VLM-RM, RoboCLIP on 9 humanoid (3 seeds) and 10 CW10 tasks "
          "(5 seeds)", _main_blocks(MAIN_METHODS), "Table 1 (Performance), Table 2 (tab:metaworld_results)"),
@@ -103,6 +118,13 @@ GRIDS: dict[str, Grid] = {g.name: g for g in (
     Grid("occlusion-pole", "TQC (task-only) and MVR on the occlusion-heavy humanoid Pole task (3 seeds)",
          (Block(suites=("humanoid",), tasks=("pole",), methods=("task-only", "mvr"), seeds=HUMANOID_SEEDS),),
          "tab:occlusion_pole"),
+    Grid("oracle", "CW10 sparse reward through the whole pipeline with a known signal: TQC-Sparse, MVR-Sparse with "
+         "the synthetic oracle and with a null VLM, MVR-no-reg-Sparse with the oracle (view bias 0.3 on az000, "
+         "noise 0.05), window-close and handle-press-side, 3 seeds",
+         (_oracle("task-only", "sparse"),
+          _oracle("mvr", "sparse", axes=(("vlm.synthetic_progress", ("task", "null")),)),
+          _oracle("mvr", "no-reg-sparse")),
+         "no paper table: the harness's end-to-end check (issue 16; benchmarks/oracle_study.py)"),
 )}
 """The paper's studies by name. ``--grid paper`` is their union (shared runs, e.g. MVR's, run once)."""
 PAPER_GRID = "paper"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from core.assets import ASSETS, ASSETS_ENV, CACHE_ENV, AssetError, fetch_asset, resolve_asset
@@ -34,7 +35,7 @@ def cmd_fetch(name: str, url: str | None = None, force: bool = False) -> int:
             return 0
         except AssetError:
             pass
-    path = fetch_asset(name, url=url)
+    path = fetch_asset(name, url=url, progress=sys.stderr.isatty())  # no progress bar in logs and pipes
     print(f"{name}: saved to {path} (sha256 ok)")
     return 0
 

@@ -11,8 +11,9 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from core.assets import AssetError
-from core.config import ConfigError, parse_set_args, to_dict
+from core.config import ConfigError, parse_set_args, to_dict, writable_dir
 from core.registry import UnknownNameError
+from harness.backbones.checkpoint import WeightsFileError
 from harness.backbones.weights import MissingWeightsError, one_line
 from harness.config import all_keys, resolve_config
 from harness.runs import RunDirError
@@ -70,11 +71,12 @@ def _parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="train and evaluate one run (or every task of a suite)",
                          formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    run.add_argument("--method", default="task-only", help="reward method (harness list methods)")
+    run.add_argument("--method", default=argparse.SUPPRESS,  # absent unless typed: a --set may give it instead
+                     help="reward method (harness list methods) (default: task-only)")
     run.add_argument("--variant", default=None, help="named variant of the method (harness list variants)")
-    run.add_argument("--suite", default="cw10", help="task suite (harness list suites)")
+    run.add_argument("--suite", default=argparse.SUPPRESS, help="task suite (harness list suites) (default: cw10)")
     run.add_argument("--task", default=None, help="task of the suite; omitted: every task of the suite in turn")
-    run.add_argument("--seed", type=int, default=0, help="run seed")
+    run.add_argument("--seed", type=int, default=argparse.SUPPRESS, help="run seed (default: 0)")
     run.add_argument("--steps", type=int, default=None, help="total environment steps (default: the budget's)")
     run.add_argument("--budget", choices=("paper", "smoke", "custom"), default=None,
                      help="paper: the task's paper budget; smoke: a few thousand steps")
@@ -134,12 +136,10 @@ def _add_optional_commands(sub: Any) -> None:
         weights_mod.add_weights_cli(sub)
 
 
-RUN_FLAG_KEYS = (("method", "method"), ("variant", "variant"), ("suite", "suite"), ("seed", "seed"),
+RUN_FLAG_KEYS = (("method", "method"), ("variant", "variant"), ("suite", "suite"), ("task", "task"), ("seed", "seed"),
                  ("steps", "steps"), ("budget", "budget"), ("agent", "agent.name"), ("backend", "agent.backend"),
                  ("backbone", "vlm.backbone"), ("out", "out"))
-"""``harness run`` flags and the config key each sets."""
-RUN_FLAGS_WITH_DEFAULTS = ("method", "suite", "seed")
-"""Flags whose value is there even when not typed (a ``--set`` of their key is not a contradiction)."""
+"""``harness run`` flags and the config key each sets (a ``--set`` of that key must not contradict the flag)."""
 
 
 def _same_value(key: str, a: Any, b: Any) -> bool:
@@ -160,8 +160,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
         value = getattr(args, name, None)
         if value is not None:
             o[key] = value
-            if name not in RUN_FLAGS_WITH_DEFAULTS:
-                typed[key] = f"--{name} {value}"
+            typed[key] = f"--{name} {value}"
     sets = parse_set_args(args.sets)
     for key, raw in sets.items():
         if key in typed and not _same_value(key, raw, o[key]):
@@ -204,8 +203,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     from harness.training import train
 
     overrides = _overrides(args)
-    suite = overrides.get("suite", "cw10")
-    task_names = [args.task] if args.task else [t.name for t in tasks.suite_tasks(suite)]
+    suite = str(overrides.get("suite", "cw10"))
+    task = overrides.get("task")
+    task_names = [str(task)] if task else [t.name for t in tasks.suite_tasks(suite)]
     results = []
     for name in task_names:
         spec = tasks.get_task(suite, name)
@@ -239,6 +239,8 @@ def cmd_show(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from reports import build_report
 
+    if args.out is not None:
+        writable_dir("--out", args.out)
     try:
         result = build_report(Path(args.runs_dir), Path(args.out) if args.out else None,
                               formats=tuple(args.formats or ["md"]), with_references=args.with_references,
@@ -269,15 +271,27 @@ def main(argv: list[str] | None = None) -> int:
     handler = COMMANDS.get(args.command) or getattr(args, "handler", None)
     try:
         return int(handler(args) or 0)
-    except (ConfigError, UnknownNameError, RunDirError, CliError, MissingWeightsError, AssetError) as err:
+    except (ConfigError, UnknownNameError, RunDirError, CliError, MissingWeightsError, WeightsFileError,
+            AssetError) as err:
         if os.environ.get("MVR_HARNESS_DEBUG"):
             raise
         text = one_line(err) if isinstance(err, MissingWeightsError) else str(err)
-        print(f"harness {args.command}: error: {text}", file=sys.stderr)
+        print(f"harness {args.command}: error: {_one_line(text)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("\ninterrupted: rerun the same command to resume from the last checkpoint", file=sys.stderr)
         return 130
+    except Exception as err:  # a bug or an unforeseen failure: still one line, the traceback on request
+        if os.environ.get("MVR_HARNESS_DEBUG"):
+            raise
+        print(f"harness {args.command}: error: {type(err).__name__}: {_one_line(str(err))} "
+              "(set MVR_HARNESS_DEBUG=1 for the traceback)", file=sys.stderr)
+        return 1
+
+
+def _one_line(text: str) -> str:
+    """A message's lines joined into one (an error is one line on stderr)."""
+    return " ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
 if __name__ == "__main__":

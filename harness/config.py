@@ -15,26 +15,37 @@ from pathlib import Path
 from typing import Any, ClassVar, Literal
 
 from core.config import (
+    MAX_BATCH,
+    MAX_SIZE,
     ConfigError,
     apply_overrides,
+    at_most,
     check_numbers,
     device_name,
     flatten,
     in_range,
     iter_keys,
+    layer_widths,
     load_config_file,
+    non_negative,
     positive,
     to_dict,
     unknown_key_error,
+    writable_dir,
 )
 from core.registry import UnknownNameError
 from methods import METHODS, MethodInfo
 
-__all__ = ["BUDGETS", "SMOKE_PRESET", "AgentConfig", "CheckpointConfig", "ConfigError", "EnvConfig", "EvalConfig",
-           "LogConfig", "RenderConfig", "RunConfig", "VlmConfig", "all_keys", "apply_overrides", "config_class",
-           "default_config", "from_dict", "resolve_config", "to_dict"]
+__all__ = ["BUDGETS", "MAX_SEED", "MAX_STEPS", "SMOKE_PRESET", "AgentConfig", "CheckpointConfig", "ConfigError",
+           "EnvConfig", "EvalConfig", "LogConfig", "RenderConfig", "RunConfig", "VlmConfig", "all_keys",
+           "apply_overrides", "check_devices", "config_class", "default_config", "from_dict", "parse_view_bias",
+           "resolve_config", "to_dict"]
 
 BUDGETS = ("paper", "smoke", "custom")
+MAX_STEPS = 10**9
+"""The most environment steps a run may ask for: 100x the largest paper budget (10M steps per humanoid task)."""
+MAX_SEED = 2**31 - 1
+"""The largest run seed and eval seed offset: their sum (the eval env's seed) stays a valid numpy seed (< 2**32)."""
 
 
 @dataclass(frozen=True)
@@ -80,19 +91,33 @@ class AgentConfig:
 
     def validate(self) -> None:
         positive(self, "batch_size", "buffer_size", "train_every", "gradient_steps", "n_quantiles")
+        at_most(self, MAX_BATCH, "batch_size")
+        at_most(self, MAX_SIZE, "buffer_size")
+        at_most(self, MAX_STEPS, "train_every", "learning_starts")
+        at_most(self, 10_000, "gradient_steps")
+        at_most(self, 1_000, "n_quantiles")
         in_range(self, "tau", 0.0, 1.0, low_open=True)
         in_range(self, "gamma", 0.0, 1.0)
         in_range(self, "learning_rate_start", 0.0, 1.0, low_open=True)
         in_range(self, "learning_rate_end", 0.0, 1.0)
+        if self.learning_rate_end > self.learning_rate_start:
+            raise ConfigError(f"agent.learning_rate_end ({self.learning_rate_end:g}) must be <= "
+                              f"agent.learning_rate_start ({self.learning_rate_start:g}): the rate decays from start "
+                              "to end")
+        if self.buffer_size < self.batch_size:
+            raise ConfigError(f"agent.buffer_size ({self.buffer_size}) must be >= agent.batch_size "
+                              f"({self.batch_size}): a batch is drawn from the buffer")
         if self.learning_starts < 0:
             raise ConfigError(f"agent.learning_starts must be >= 0, got {self.learning_starts}")
+        if self.sde_sample_freq < -1:
+            raise ConfigError(f"agent.sde_sample_freq must be >= 1, or 0 or -1 (resample only at rollout starts); "
+                              f"got {self.sde_sample_freq}")
         if not 0 <= self.top_quantiles_to_drop_per_net < self.n_quantiles:
             raise ConfigError(
                 f"agent.top_quantiles_to_drop_per_net must be in [0, agent.n_quantiles={self.n_quantiles}), "
                 f"got {self.top_quantiles_to_drop_per_net}"
             )
-        if not self.net_arch or any(w <= 0 for w in self.net_arch):
-            raise ConfigError(f"agent.net_arch must be positive layer widths, e.g. 256,256,256; got {self.net_arch}")
+        layer_widths(self, "net_arch", "256,256,256")
         if self.ent_coef != "auto":
             try:
                 value = float(self.ent_coef.removeprefix("auto_"))
@@ -120,6 +145,7 @@ class EnvConfig:
 
     def validate(self) -> None:
         positive(self, "n_envs")
+        at_most(self, 256, "n_envs")
 
 
 @dataclass(frozen=True)
@@ -139,6 +165,10 @@ class EvalConfig:
 
     def validate(self) -> None:
         positive(self, "every", "episodes")
+        at_most(self, MAX_STEPS, "every")
+        at_most(self, 10_000, "episodes")
+        non_negative(self, "seed_offset")
+        at_most(self, MAX_SEED, "seed_offset")
 
 
 @dataclass(frozen=True)
@@ -154,6 +184,7 @@ class CheckpointConfig:
 
     def validate(self) -> None:
         positive(self, "every")
+        at_most(self, MAX_STEPS, "every")
 
 
 @dataclass(frozen=True)
@@ -173,6 +204,10 @@ class RenderConfig:
 
     def validate(self) -> None:
         positive(self, "width", "height")
+        at_most(self, 4096, "width", "height")
+
+
+SYNTHETIC_PROGRESS = ("task", "null")
 
 
 @dataclass(frozen=True)
@@ -193,10 +228,47 @@ class VlmConfig:
     """Synthetic backbone only: per-view score bias, e.g. ``az180=0.3,az000=-0.1``."""
     synthetic_noise: float = 0.0
     """Synthetic backbone only: standard deviation of the Gaussian score noise."""
+    synthetic_progress: str = "task"
+    """Synthetic backbone only: ``task`` (the task's ground-truth progress, CW10's oracle) or ``null`` (U(0, 1)
+    per segment, independent of the states: a VLM that knows nothing)."""
 
     def validate(self) -> None:
         positive(self, "batch_size")
+        at_most(self, 4096, "batch_size")
         device_name(self)
+        non_negative(self, "synthetic_noise")
+        parse_view_bias(self.synthetic_bias)
+        if self.synthetic_progress not in SYNTHETIC_PROGRESS:
+            raise ConfigError(f"vlm.synthetic_progress must be one of {', '.join(SYNTHETIC_PROGRESS)}, "
+                              f"got {self.synthetic_progress!r}")
+        if self.backbone is not None:
+            check_backbone(self.backbone)
+
+
+def parse_view_bias(text: str) -> dict[str, float]:
+    """``"az180=0.3,az000=-0.1"`` -> ``{"az180": 0.3, "az000": -0.1}`` (synthetic backbone bias per view)."""
+    out: dict[str, float] = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        view, sep, value = item.partition("=")
+        try:
+            bias = float(value)
+        except ValueError:
+            bias = math.nan
+        if not sep or not view.strip() or not math.isfinite(bias):
+            raise ConfigError(f"vlm.synthetic_bias expects view=value pairs with finite values, e.g. "
+                              f"az180=0.3,az000=-0.1; got {item!r}")
+        out[view.strip()] = bias
+    return out
+
+
+def check_backbone(name: str) -> None:
+    """``vlm.backbone`` is registered (or a ``clip:<model>/<tag>``); else a ConfigError listing the valid names."""
+    from harness.backbones import backbone_factory
+
+    try:
+        backbone_factory(name)
+    except (UnknownNameError, ValueError) as err:
+        raise ConfigError(f"vlm.backbone: {err}") from None
 
 
 
@@ -266,8 +338,13 @@ class RunConfig:
         check_numbers(self)
         if self.steps is not None and self.steps <= 0:
             raise ConfigError(f"steps must be a positive number of environment steps, got {self.steps}")
+        if self.steps is not None and self.steps > MAX_STEPS:
+            raise ConfigError(f"steps must be at most {MAX_STEPS:,} (100x the largest paper budget), got "
+                              f"{self.steps:,}")
         if self.seed < 0:
             raise ConfigError(f"seed must be >= 0, got {self.seed}")
+        if self.seed > MAX_SEED:
+            raise ConfigError(f"seed must be at most {MAX_SEED:,} (2**31 - 1), got {self.seed:,}")
         info = self.method_info  # unknown methods fail naming the registered ones
         if info.section and not hasattr(self, info.section):
             raise ConfigError(f"this config has no {info.section!r} section for method {self.method!r}; "
@@ -280,11 +357,15 @@ class RunConfig:
             raise ConfigError(
                 f"agent.train_every ({self.agent.train_every}) must be a multiple of env.n_envs ({self.env.n_envs})"
             )
+        if self.agent.buffer_size < 2 * self.env.n_envs:
+            raise ConfigError(f"agent.buffer_size ({self.agent.buffer_size}) must hold at least two steps of every "
+                              f"env (2 x env.n_envs = {2 * self.env.n_envs})")
         for name in ("variant", "label"):
             value = getattr(self, name)
             if value is not None and ("/" in value or not value):
                 raise ConfigError(f"{name} must be a non-empty name without '/', got {value!r}")
         info.check_variant(self.variant)
+        writable_dir("out", self.out)  # last: a run directory goes there
 
 
 @cache
@@ -300,6 +381,20 @@ def config_class(method: str) -> type[RunConfig]:
         namespace={"__doc__": RunConfig.__doc__, "__module__": __name__, "__qualname__": f"RunConfig[{method}]"},
     )
     return cls
+
+
+def check_devices(cfg: RunConfig) -> None:
+    """Every ``device`` field of ``cfg`` (``vlm.device``, a method's) exists on this machine; else a ConfigError.
+
+    Not part of `RunConfig.validate`: a sweep may plan GPU runs on a machine without one (Ray); `train` calls it
+    before a run directory is made.
+    """
+    from core.devices import check_device
+
+    for f in fields(cfg):
+        section = getattr(cfg, f.name)
+        if is_dataclass(section) and isinstance(getattr(section, "device", None), str):
+            check_device(f"{f.name}.device", section.device)
 
 
 def default_config(method: str = "task-only", **values: Any) -> RunConfig:

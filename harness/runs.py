@@ -1,12 +1,15 @@
 """Run directories: layout, atomic writes, metadata, eval table, checkpoints and resume detection.
 
 Layout: ``<out>/<suite>/<task>/<method>[/<variant>]/seed<k>/`` holding ``config.json``, ``meta.json``,
-``eval.csv``, ``progress.json``, ``summary.json`` (only when complete), ``checkpoint/`` and ``tb/``.
+``eval.csv``, ``progress.json``, ``summary.json`` (only when complete), ``checkpoint/``, ``tb/`` and ``.lock``
+(held while a process trains there: `run_lock`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import fcntl
 import hashlib
 import io
 import json
@@ -18,6 +21,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -256,6 +260,10 @@ class RunDir:
     def is_complete(self) -> bool:
         return self.summary_path.is_file() and bool(read_json(self.summary_path).get("complete"))
 
+    def is_new(self) -> bool:
+        """Whether the directory holds nothing of a run yet (missing, or only its lock file)."""
+        return not self.path.is_dir() or all(p.name == LOCK_FILE for p in self.path.iterdir())
+
     def has_checkpoint(self) -> bool:
         return any((self.path / name / "state.json").is_file() for name in CHECKPOINT_DIRS)
 
@@ -287,15 +295,17 @@ class RunDir:
         atomic_write_json(meta_path, meta)
 
     def wipe(self) -> None:
-        if self.path.exists():
-            shutil.rmtree(self.path)
+        """Delete everything in the run directory but its lock file (held by this process: `run_lock`)."""
+        if not self.path.is_dir():
+            return
+        for p in self.path.iterdir():
+            if p.name != LOCK_FILE:
+                shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
 
     # --- evaluation table ---
     def read_eval(self) -> list[dict[str, float]]:
-        if not self.eval_path.is_file():
-            return []
-        with self.eval_path.open() as f:
-            return [{k: float(v) for k, v in row.items() if v not in ("", None)} for row in csv.DictReader(f)]
+        """Rows of ``eval.csv`` (none when it is missing); a damaged line is a one-line RunDirError."""
+        return read_table(self.eval_path)
 
     def write_eval(self, rows: list[dict[str, float]]) -> None:
         cols = list(EVAL_COLUMNS) + sorted({k for r in rows for k in r} - set(EVAL_COLUMNS))
@@ -315,10 +325,7 @@ class RunDir:
 
     def read_updates(self) -> list[dict[str, float]]:
         """Rows of ``updates.csv``: one per reward-model update (losses, sizes, diagnostics)."""
-        if not self.updates_path.is_file():
-            return []
-        with self.updates_path.open() as f:
-            return [{k: float(v) for k, v in row.items() if v not in ("", None)} for row in csv.DictReader(f)]
+        return read_table(self.updates_path)
 
     def append_updates(self, row: dict[str, float]) -> None:
         rows = self.read_updates() + [row]
@@ -336,12 +343,7 @@ class RunDir:
         Returns what held results and was discarded (an attempt killed before its first checkpoint)."""
         discarded = []
         for name, read in (("eval", self.read_eval), ("update", self.read_updates)):
-            try:
-                rows = read()
-            except (ValueError, OSError, csv.Error):
-                discarded.append(f"an unreadable {name} table")
-                continue
-            if rows:
+            if rows := read():
                 discarded.append(f"{len(rows)} {name} rows")
         self.updates_path.unlink(missing_ok=True)
         for folder in ("tb", "recordings"):
@@ -349,6 +351,40 @@ class RunDir:
                 shutil.rmtree(self.path / folder)
         self.write_eval([])
         return discarded
+
+    def check_fresh_start(self, first_checkpoint: int) -> None:
+        """Fail (one line) when a start from step 0 would discard finished work: rows after the step of the run's
+        first checkpoint (``first_checkpoint``) prove a checkpoint was written, so it was deleted or lost."""
+        for path, read in ((self.eval_path, self.read_eval), (self.updates_path, self.read_updates)):
+            if later := [r for r in read() if r["step"] > first_checkpoint]:
+                raise RunDirError(
+                    f"{self.path} has no checkpoint ({CHECKPOINT_DIRS[0]}/ and {CHECKPOINT_DIRS[1]}/ are missing), "
+                    f"but {path.name} holds results up to step {int(later[-1]['step'])}, after the first checkpoint "
+                    f"(step {first_checkpoint}): starting over would discard them. Restore the checkpoint, or rerun "
+                    "with --force to start the run over.")
+
+    def check_results(self, state: dict[str, Any], where: str) -> None:
+        """Fail (one line) unless eval.csv and updates.csv hold every row the checkpoint ``state`` followed.
+
+        Rows after the checkpoint's step are fine (a resume drops them and recomputes them identically)."""
+        step = int(state["step"])
+        for path, read, key in ((self.eval_path, self.read_eval, "eval_rows"),
+                                (self.updates_path, self.read_updates, "update_rows")):
+            rows = [r for r in read() if r["step"] <= step]
+            expected = state.get(key)
+            if expected is None:  # a checkpoint from before issue 14: only its last evaluation step is known
+                last = int(state.get("last_eval_step", 0))
+                if key != "eval_rows" or last == 0 or (rows and rows[-1]["step"] == last):
+                    continue
+                expected = f"a row at step {last}"
+            elif len(rows) == int(expected):
+                continue
+            else:
+                expected = _rows_text(int(expected))
+            found = f"{_rows_text(len(rows))} up to step {step}" if path.is_file() else "no rows (the file is missing)"
+            raise RunDirError(f"{path} holds {found}, but {where} (step {step}) was written after {expected}: rows "
+                              "were deleted or the file was truncated. Restore it, or rerun with --force to start "
+                              "the run over.")
 
     def truncate_eval(self, max_step: int) -> None:
         """Drop evaluation rows written after the checkpoint a resume starts from."""
@@ -362,6 +398,51 @@ class RunDir:
             for r in updates:
                 if r["step"] <= max_step:
                     self.append_updates(r)
+
+
+def _rows_text(n: int) -> str:
+    return f"{n} row" if n == 1 else f"{n} rows"
+
+
+def read_table(path: Path) -> list[dict[str, float]]:
+    """The rows of a results table (eval.csv, updates.csv); a line that is not a row of numbers under the header
+    (garbage, a truncated line, an edit) is a one-line RunDirError naming the file and the line."""
+    if not path.is_file():
+        return []
+    fix = "restore it, or rerun with --force to start the run over"
+    try:
+        lines = path.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as err:
+        raise RunDirError(f"{path} is unreadable ({type(err).__name__}: {err}); {fix}") from None
+    rows: list[dict[str, float]] = []
+    header: list[str] | None = None
+    for n, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            fields = next(csv.reader([line]), [])
+        except csv.Error as err:
+            raise RunDirError(f"{path}, line {n}: not a CSV row ({err}); {fix}") from None
+        if header is None:
+            if fields[:1] != ["step"]:
+                raise RunDirError(f"{path}, line 1: {line[:60]!r} is not the table's header (step, ...); {fix}")
+            header = fields
+            continue
+        if len(fields) != len(header):
+            raise RunDirError(f"{path}, line {n}: {len(fields)} fields where the header has {len(header)} "
+                              f"(truncated or edited?); {fix}")
+        row = {}
+        for k, v in zip(header, fields, strict=True):
+            if v == "":
+                continue
+            try:
+                row[k] = float(v)
+            except ValueError:
+                raise RunDirError(f"{path}, line {n}: {k} = {v[:40]!r} is not a number; {fix}") from None
+        if "step" not in row:
+            raise RunDirError(f"{path}, line {n}: the row has no step; {fix}")
+        rows.append(row)
+    return rows
 
 
 def _fmt(v: float | None) -> str:
@@ -426,7 +507,7 @@ class CheckpointWriter:
         final, prev = (self.run.path / name for name in CHECKPOINT_DIRS)
         if (final / "state.json").is_file():
             if prev.exists():
-                shutil.rmtree(prev)
+                shutil.rmtree(prev) if prev.is_dir() else prev.unlink()
             final.rename(prev)
         elif final.exists():  # a damaged or half-deleted newest checkpoint is not kept as the previous one
             shutil.rmtree(final) if final.is_dir() else final.unlink()
@@ -494,6 +575,107 @@ def select_checkpoint(run: RunDir, digest: str, log: Any = print) -> tuple[Path,
         raise RunDirError(f"{run.path} has no intact checkpoint ({'; '.join(damage)}). "
                           "Rerun with --force to start the run over.")
     return None
+
+
+# --- the run directory's lock ----------------------------------------------------------------------
+
+LOCK_FILE = ".lock"
+"""In every run directory a process trained in: flock'ed while it trains, holding ``<pid> <host>``."""
+_HELD: dict[Path, int] = {}  # run directories this process holds the lock of, with the nesting depth
+
+
+class RunLocked(RunDirError):
+    """Another live process trains in the run directory (it holds the directory's lock)."""
+
+
+def _holder_text(data: bytes) -> str:
+    pid, _, host = data.decode(errors="replace").strip().partition(" ")
+    return f"pid {pid} on {host}" if pid and host else f"pid {pid}" if pid else "pid unknown"
+
+
+def _acquire(path: Path) -> int:
+    """Create ``path`` and take its lock file's exclusive flock; the open descriptor (RunLocked when taken)."""
+    lock = path / LOCK_FILE
+    while True:
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise RunDirError(f"cannot create the run directory {path} ({err.strerror or err})") from None
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o666)
+        except OSError as err:
+            raise RunDirError(f"cannot open the run directory's lock file {lock} ({err.strerror or err})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _holder_text(os.pread(fd, 256, 0))
+            os.close(fd)
+            raise RunLocked(f"{path} is in use: another process ({holder}) is training this run now; wait for it "
+                            "to end, or stop it, then rerun") from None
+        except OSError:  # a filesystem without locks (some network mounts): go on unlocked
+            pass
+        with contextlib.suppress(FileNotFoundError):  # not replaced or removed (a wipe, a failed start) meanwhile
+            if os.fstat(fd).st_ino == os.stat(lock).st_ino:
+                break
+        os.close(fd)
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()} {socket.gethostname()}\n".encode(), 0)
+    return fd
+
+
+@contextlib.contextmanager
+def run_lock(path: Path) -> Iterator[None]:
+    """Hold the run directory's lock inside the block (created if missing); RunLocked when another process has it.
+
+    An OS lock (flock) on ``<run>/.lock``: it dies with its process, so a SIGKILL never leaves a stale lock.
+    Re-entrant within a process (a sweep worker holds it around `train`, which takes it again)."""
+    key = Path(path).absolute()
+    if key in _HELD:
+        _HELD[key] += 1
+        try:
+            yield
+        finally:
+            _HELD[key] -= 1
+        return
+    fd = _acquire(key)
+    _HELD[key] = 1
+    try:
+        yield
+    finally:
+        del _HELD[key]
+        with contextlib.suppress(OSError):
+            os.ftruncate(fd, 0)  # released: no holder named (the lock file stays; removing it would race)
+        os.close(fd)
+
+
+def lock_holder(path: Path) -> str | None:
+    """Who holds the lock of run directory ``path`` (``pid N on HOST``), or None when no live process does."""
+    try:
+        fd = os.open(Path(path) / LOCK_FILE, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        data = os.pread(fd, 256, 0)
+        pid, _, host = data.decode(errors="replace").strip().partition(" ")
+        if not pid:
+            return None  # released (or being taken this instant)
+        if host == socket.gethostname() and pid.isdigit():
+            try:
+                os.kill(int(pid), 0)
+            except ProcessLookupError:
+                return None  # killed: its lock died with it
+            except PermissionError:
+                pass
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return _holder_text(data)
+        except OSError:
+            return None
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
 
 
 def latest_checkpoint(run: RunDir) -> Path | None:

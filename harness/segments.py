@@ -4,10 +4,12 @@ Conventions (tested exactly):
 - An episode of ``n_steps`` recorded states (index t = 0..n_steps-1) holds the segments
   ``[start, start + length)`` for ``start = 0, stride, 2*stride, ...`` with ``start + length <= n_steps``;
   a partial tail is dropped (`segment_starts`).
-- Frame sampling is uniform with one frame at the *centre* of each of ``n_frames`` equal bins:
-  ``index_i = start + floor((2*i + 1) * length / (2 * n_frames))``, i = 0..n_frames-1; for a 64-step
-  segment and 8 frames: start + 4, 12, 20, ..., 60. ``align="start"`` takes each bin's first step
-  instead: ``start + floor(i * length / n_frames)`` (start + 0, 8, ..., 56; the MVR code's choice).
+- Frame sampling is uniform: the segment is cut into ``n_frames`` bins ``[lo_i, hi_i)``,
+  ``lo_i = start + floor(i * length / n_frames)``, and each frame is one step of its bin (``align``,
+  `methods.base.FRAME_ALIGNS`): ``start`` its first step ``lo_i`` (MVR's code; start + 0, 8, ..., 56 for a
+  64-step segment and 8 frames), ``middle`` ``(lo_i + hi_i - 1) // 2`` (InternVideo's evaluation
+  ``get_frame_indices(..., 'middle')``; start + 3, 11, ..., 59) or ``center``
+  ``start + floor((2*i + 1) * length / (2 * n_frames))`` (start + 4, 12, ..., 60).
 - Rendering replays recorded physics states in a `SceneRenderer` (its own MjData): each needed step is
   set and drawn once, even when overlapping segments (stride < length) share it, and no other step is.
 """
@@ -21,8 +23,9 @@ from typing import Literal
 import numpy as np
 
 from core.rendering import SceneRenderer
+from methods.base import FRAME_ALIGNS
 
-Align = Literal["center", "start"]
+Align = Literal["start", "middle", "center"]
 DEFAULT_LENGTH = 64
 """T_video of the MVR paper."""
 
@@ -34,20 +37,23 @@ def segment_starts(n_steps: int, length: int = DEFAULT_LENGTH, stride: int = DEF
     return list(range(0, n_steps - length + 1, stride)) if n_steps >= length else []
 
 
-def frame_indices(start: int, length: int = DEFAULT_LENGTH, n_frames: int = 8, align: Align = "center") -> np.ndarray:
+def frame_indices(start: int, length: int = DEFAULT_LENGTH, n_frames: int = 8, align: Align = "start") -> np.ndarray:
     """int64[n_frames] steps sampled uniformly from ``[start, start + length)`` (see the module docstring)."""
     if n_frames < 0 or n_frames > length:
         raise ValueError(f"cannot sample {n_frames} distinct frames from a {length}-step segment")
     i = np.arange(n_frames, dtype=np.int64)
+    lo = (i * length) // n_frames
+    if align == "start":
+        return start + lo
+    if align == "middle":
+        return start + (lo + ((i + 1) * length) // n_frames - 1) // 2
     if align == "center":
         return start + ((2 * i + 1) * length) // (2 * n_frames)
-    if align == "start":
-        return start + (i * length) // n_frames
-    raise ValueError(f"align must be 'center' or 'start', got {align!r}")
+    raise ValueError(f"align must be one of {', '.join(FRAME_ALIGNS)}, got {align!r}")
 
 
 def segment_frame_indices(n_steps: int, length: int = DEFAULT_LENGTH, stride: int = DEFAULT_LENGTH,
-                          n_frames: int = 8, align: Align = "center") -> tuple[np.ndarray, np.ndarray]:
+                          n_frames: int = 8, align: Align = "start") -> tuple[np.ndarray, np.ndarray]:
     """(starts int64[S], frame steps int64[S, n_frames]) of every full segment of an episode."""
     starts = np.asarray(segment_starts(n_steps, length, stride), dtype=np.int64)
     idx = np.stack([frame_indices(int(s), length, n_frames, align) for s in starts]) if len(starts) else (
@@ -84,7 +90,7 @@ class SegmentFrames:
 
 def render_segments(renderer: SceneRenderer, physics_states: np.ndarray, views: str | Sequence[str], *,
                     length: int = DEFAULT_LENGTH, stride: int = DEFAULT_LENGTH, n_frames: int = 8,
-                    align: Align = "center") -> dict[str, SegmentFrames]:
+                    align: Align = "start") -> dict[str, SegmentFrames]:
     """Render only the sampled frames of every full segment, from one view or several (the all-view ablation).
 
     ``physics_states``: float[T, state_dim] from `capture_state`, one per step. Each needed step's state is

@@ -8,7 +8,7 @@ from core.config import ConfigError
 from core.registry import UnknownNameError
 from harness.agents import agent_kind
 from harness.config import from_dict
-from harness.runs import RunDir, RunDirError, column_name, latest_checkpoint, read_json
+from harness.runs import RunDir, RunDirError, column_name, latest_checkpoint, lock_holder, read_json
 
 
 def _status(run: RunDir) -> tuple[str, int, int]:
@@ -18,6 +18,8 @@ def _status(run: RunDir) -> tuple[str, int, int]:
         return "complete", int(read_json(run.summary_path).get("steps", total)), total
     ckpt = latest_checkpoint(run)
     done = int(read_json(ckpt / "state.json")["step"]) if ckpt else 0
+    if holder := lock_holder(run.path):
+        return f"training now ({holder})", done, total
     return ("incomplete (resumable)" if ckpt else "incomplete (no checkpoint yet)"), done, total
 
 
@@ -74,7 +76,10 @@ def show(path: Path) -> str:
     out = []
     for r in runs:
         status, done, total = _status(RunDir(r))
-        rows = RunDir(r).read_eval()
-        last = f"success {rows[-1]['success_rate']:.2f} return {rows[-1]['return_mean']:.1f}" if rows else "-"
+        try:
+            rows = RunDir(r).read_eval()
+            last = f"success {rows[-1]['success_rate']:.2f} return {rows[-1]['return_mean']:.1f}" if rows else "-"
+        except RunDirError:
+            last = "eval.csv is damaged"
         out.append(f"{str(r.relative_to(path)):<60} {status:<28} {done:>10,}/{total:<10,} {last}")
     return "\n".join(out)

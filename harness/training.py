@@ -25,7 +25,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import tasks as task_registry
 from core.state_io import load_tree, save_tree
 from harness import agents as agent_lib
-from harness.config import RunConfig
+from harness.config import RunConfig, check_devices
 from harness.envs import SuccessReward, TrackedEnv
 from harness.evaluation import evaluate
 from harness.runs import (
@@ -38,6 +38,7 @@ from harness.runs import (
     config_digest,
     read_json,
     run_dir,
+    run_lock,
     select_checkpoint,
 )
 from harness.shaping import Shaping
@@ -165,7 +166,8 @@ class TrainingSession:
             model, _ = task.handles(self.env.envs[0])
             m = self.method
             self.scorer = VideoScorer(cfg, task, m.backbone, model, length=m.segment_length, stride=m.segment_stride,
-                                      run_dir=run.path, record=cfg.render.record, options=m.backbone_options)
+                                      run_dir=run.path, record=cfg.render.record, options=m.backbone_options,
+                                      align=m.frame_align)
         self.agent = agent_lib.build_agent(cfg.agent, self.env, cfg.seed, cfg.steps or 0, cfg.env.n_envs,
                                            spec=agent_lib.agent_spec(cfg))
         # on-policy agents (PPO) keep no replay buffer: nothing to relabel or checkpoint between rollouts
@@ -305,6 +307,9 @@ class TrainingSession:
                 "envs": [{"rng": s["rng"], "seed": s["seed"]} for s in snaps],
                 "buffer_saved": self.cfg.checkpoint.save_buffer and self.buffer is not None,
                 "relay": relay_state,
+                "scorer": self.scorer.state_dict() if self.scorer is not None else None,
+                "eval_rows": len(self.run.read_eval()),  # what a resume checks eval.csv and updates.csv against
+                "update_rows": len(self.run.read_updates()),
             }
             writer.commit(json.loads(json.dumps(state, default=_json_num)))
         except BaseException:
@@ -329,6 +334,8 @@ class TrainingSession:
             self.method.load_state_dict(load_tree(ckpt / "method"))
             if self.relay is not None:
                 self.relay.load_state((ckpt / "relay.bin").read_bytes(), state["relay"], str(ckpt / "relay.bin"))
+            if self.scorer is not None and state.get("scorer"):  # absent in checkpoints from before issue 14
+                self.scorer.load_state_dict(state["scorer"])
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
             raise RunDirError(
                 f"checkpoint {ckpt} is unreadable or from another config ({type(err).__name__}: {err}). "
@@ -381,7 +388,10 @@ def _json_num(obj: Any) -> Any:
 
 
 def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
-    """Train and evaluate one run; resume an incomplete run, skip a complete one (unless ``force``)."""
+    """Train and evaluate one run; resume an incomplete run, skip a complete one (unless ``force``).
+
+    The run directory is locked while it trains (RunLocked, a RunDirError, when another process has it)."""
+    check_devices(cfg)  # cuda without CUDA fails here, before a run directory exists
     task = task_registry.get_task(cfg.suite, cfg.task).configured(cfg.env)  # a missing asset fails here, at once
     if cfg.steps is None:
         from dataclasses import replace
@@ -395,26 +405,47 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
         log(f"[note] steps={cfg.steps} rounded up to {rounded}, a multiple of the rollout size {unit}")
         cfg = replace(cfg, steps=rounded)
     run = RunDir(run_dir(cfg))
+    digest = config_digest(cfg)
+    if not force and (skipped := _skip_complete(run, cfg, digest, log)):  # a complete run is only read, not locked
+        return skipped
+    with run_lock(run.path):  # one process per run directory: a second one fails here, naming the holder
+        return _train_locked(cfg, task, run, digest, unit, force, force or run.is_new(), log)
+
+
+def _skip_complete(run: RunDir, cfg: RunConfig, digest: str, log: Any) -> RunResult | None:
+    """The result of ``run`` when it is complete (after checking it is this config's); else None."""
+    if not run.path.exists():
+        return None
+    run.check_same_config(cfg)
+    if not run.is_complete():
+        return None
+    summary = read_json(run.summary_path)
+    if summary.get("config_digest", digest) != digest:
+        raise RunDirError(f"{run.path} holds a complete run of a different config than the one asked for "
+                          "now (config.json was changed or replaced?). Use another --out, or --force.")
+    log(f"[skip] {run.path} is complete ({summary.get('steps')} steps); --force reruns it")
+    return RunResult(run.path, "skipped", int(summary.get("steps", 0)), summary.get("final", {}))
+
+
+def _train_locked(cfg: RunConfig, task: TaskSpec, run: RunDir, digest: str, unit: int, force: bool, created: bool,
+                  log: Any) -> RunResult:
+    """`train` once the run directory's lock is held: check what is there, then start, resume or skip."""
     if force:
         run.wipe()
+    elif skipped := _skip_complete(run, cfg, digest, log):  # completed by another process before the lock
+        return skipped
     chosen = None
-    digest = config_digest(cfg)
-    if run.path.exists():
-        run.check_same_config(cfg)
-        if run.is_complete():
-            summary = read_json(run.summary_path)
-            if summary.get("config_digest", digest) != digest:
-                raise RunDirError(f"{run.path} holds a complete run of a different config than the one asked for "
-                                  "now (config.json was changed or replaced?). Use another --out, or --force.")
-            log(f"[skip] {run.path} is complete ({summary.get('steps')} steps); --force reruns it")
-            return RunResult(run.path, "skipped", int(summary.get("steps", 0)), summary.get("final", {}))
+    if not created:  # (a forced start wiped everything)
         clean_stale_tmp(run)
         chosen = select_checkpoint(run, digest, log)  # before config.json is rewritten: a mismatch changes nothing
-    created = not run.path.exists()
-    run.create(cfg, task)
-    # a fresh start clears what an attempt killed before its first checkpoint wrote (before the logger opens tb/)
-    discarded = run.reset_results() if chosen is None else []
+        if chosen is not None:
+            run.check_results(chosen[1], f"{chosen[0].name}/")
+        else:  # rows past the first checkpoint's step prove one was written: a fresh start would discard them
+            run.check_fresh_start(min(int(cfg.steps or 0), -(-cfg.checkpoint.every // unit) * unit))
     try:
+        run.create(cfg, task)
+        # a fresh start clears what an attempt killed before its first checkpoint wrote (before the logger opens tb/)
+        discarded = run.reset_results() if chosen is None else []
         session = TrainingSession(cfg, task, run)
     except BaseException:
         if created:  # a setup failure (missing weights, no GL) leaves no half-made run dir to trip the rerun

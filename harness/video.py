@@ -14,21 +14,10 @@ import numpy as np
 
 from core.rendering import SceneRenderer
 from harness.backbones import make_backbone
-from harness.config import RunConfig
+from harness.config import RunConfig, parse_view_bias
 from harness.segments import render_segments, segment_starts, segment_states
 from methods.base import Episode, Segment
 from tasks.base import TaskSpec
-
-
-def parse_view_bias(text: str) -> dict[str, float]:
-    """``"az180=0.3,az000=-0.1"`` -> ``{"az180": 0.3, "az000": -0.1}`` (synthetic backbone bias per view)."""
-    out: dict[str, float] = {}
-    for item in filter(None, (t.strip() for t in text.split(","))):
-        view, sep, value = item.partition("=")
-        if not sep:
-            raise ValueError(f"vlm.synthetic_bias expects view=value pairs, e.g. az180=0.3; got {item!r}")
-        out[view.strip()] = float(value)
-    return out
 
 
 class VideoScorer:
@@ -36,14 +25,14 @@ class VideoScorer:
 
     def __init__(self, cfg: RunConfig, task: TaskSpec, backbone: str, model: Any, *, length: int = 64,
                  stride: int = 64, run_dir: Path | None = None, record: bool = False,
-                 options: dict[str, Any] | None = None) -> None:
-        """``length`` 0: one clip spanning each whole episode; ``stride`` 0: the clip length."""
+                 options: dict[str, Any] | None = None, align: str = "start") -> None:
+        """``length`` 0: one clip per whole episode; ``stride`` 0: the clip length; ``align``: a FRAME_ALIGNS entry."""
         self.cfg, self.task, self.model = cfg, task, model
-        self.length, self.stride = length, stride
+        self.length, self.stride, self.align = length, stride, align
         options = dict(options or {})
         if backbone == "synthetic":  # the synthetic instrument takes only its own options
             options = {"view_bias": parse_view_bias(cfg.vlm.synthetic_bias), "noise": cfg.vlm.synthetic_noise,
-                       "seed": cfg.seed}
+                       "seed": cfg.seed, "null": cfg.vlm.synthetic_progress == "null"}
         self.backbone = make_backbone(backbone, device=cfg.vlm.device, batch_size=cfg.vlm.batch_size,
                                       weights=cfg.vlm.weights, task=task, **options)
         self.text = None if self.backbone.is_synthetic else self.backbone.prompt_embedding(task.prompt)
@@ -78,7 +67,7 @@ class VideoScorer:
                 raise RuntimeError("this episode carries no physics states: the method must set needs_physics")
             n_frames = max(1, int(self.backbone.frames_per_clip))
             frames = render_segments(self.renderer, ep.physics, views, length=length, stride=stride,
-                                     n_frames=n_frames)
+                                     n_frames=n_frames, align=self.align)  # type: ignore[arg-type]
             scored = {}
             for v in views:
                 emb = self.backbone.encode_video(frames[v].frames)
@@ -103,6 +92,17 @@ class VideoScorer:
                        task_rewards=ep.task_rewards, physics_states=ep.physics, segment_scores=scores,
                        metadata={"task": self.task.key, "prompt": self.task.prompt, "backbone": name,
                                  "end_step": str(ep.end_step)})
+
+    def state_dict(self) -> dict[str, Any]:
+        """What shapes the scorer's future beyond the method: its backbone's state (the synthetic noise generator;
+        stateless VLMs: empty) and its counters."""
+        return {"backbone": self.backbone.state_dict(), "frames_rendered": self.frames_rendered,
+                "clips_encoded": self.clips_encoded}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state["backbone"]:
+            self.backbone.load_state_dict(state["backbone"])
+        self.frames_rendered, self.clips_encoded = int(state["frames_rendered"]), int(state["clips_encoded"])
 
     def close(self) -> None:
         if self._renderer is not None:

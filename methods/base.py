@@ -15,6 +15,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from core.config import ConfigError
 from core.registry import Registry, UnknownNameError
 from tasks.base import TaskSpec
 
@@ -129,6 +130,19 @@ class RelaySpec:
     """Seed of its agent, its buffer view's sampler and its noise."""
 
 
+FRAME_ALIGNS = ("start", "middle", "center")
+"""Where each of a clip's n frames sits in its bin of length L/n: its first step (MVR's code, InternVideo's
+``frames2tensor`` demo, RoboCLIP's every-4th), InternVideo's evaluation ``'middle'`` ((first + last) // 2),
+or the bin's centre (first + L / 2n). harness/segments.py computes the indices."""
+
+
+def check_frame_align(section: Any) -> None:
+    """Raise ConfigError unless ``section.frame_align`` is one of `FRAME_ALIGNS`."""
+    if section.frame_align not in FRAME_ALIGNS:
+        raise ConfigError(f"{section.SECTION}.frame_align must be one of {', '.join(FRAME_ALIGNS)}, "
+                          f"got {section.frame_align!r}")
+
+
 class RewardMethod(ABC):
     """A reward method: r = r_task + weight * reward(states); learns from episodes and rendered segments."""
 
@@ -147,8 +161,10 @@ class RewardMethod(ABC):
     """Steps per scored clip (64: the paper's T_video; 1: single frames; 0: one clip per whole episode)."""
     segment_stride: int = 64
     """Steps between clip starts (0: the clip length)."""
+    frame_align: str = "start"
+    """Which step of each frame bin a clip shows (`FRAME_ALIGNS`); from the method's ``frame_align`` key."""
     sparse_task_reward: bool = False
-    """Train on the sparse task reward ``success - 1`` instead of r_task (the ``sparse`` variants)."""
+    """Train on the sparse task reward ``success - 1`` instead of r_task (variants ``sparse`` and ``*-sparse``)."""
     batch_reward: BatchReward | None = None
     """When set, replaces the stored reward of every batch the agent samples (FuRL); None for most methods."""
 
@@ -156,7 +172,7 @@ class RewardMethod(ABC):
         self.cfg, self.task = cfg, task
         self.config: Any = cfg.method_config
         """The method's own config section (``cfg.mvr`` for MVR; None for a method without one)."""
-        self.sparse_task_reward = cfg.variant == "sparse"
+        self.sparse_task_reward = cfg.variant == "sparse" or str(cfg.variant or "").endswith("-sparse")
 
     @abstractmethod
     def reward(self, states: np.ndarray) -> np.ndarray:

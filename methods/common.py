@@ -19,7 +19,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
-from core.config import in_range, positive
+from core.config import MAX_BATCH, MAX_SIZE, MAX_WIDTH, at_most, in_range, non_negative, positive
 
 
 @contextmanager
@@ -132,6 +132,10 @@ class StateModelFit:
         positive(self, "update_every", "dataset_size", "hidden", "batch_size", "max_epochs", "patience", min_name)
         in_range(self, "val_fraction", 0.0, 0.5)
         in_range(self, "lr", 0.0, 1.0, low_open=True)
+        non_negative(self, "weight_decay")
+        at_most(self, MAX_SIZE, "dataset_size")
+        at_most(self, MAX_WIDTH, "hidden")
+        at_most(self, MAX_BATCH, "batch_size")
 
 
 class RegressionData:

@@ -9,6 +9,8 @@ SHARED = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))
 if "MVR_HARNESS_ASSETS" not in os.environ and os.path.isdir(os.path.join(SHARED, "assets")):
     os.environ["MVR_HARNESS_ASSETS"] = os.path.realpath(os.path.join(SHARED, "assets"))
 
+import contextlib  # noqa: E402
+from collections.abc import Iterator  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 from typing import Any, ClassVar  # noqa: E402
 
@@ -117,17 +119,26 @@ class Toy(RewardMethod):
         self.rng.bit_generator.state = state["rng"]
 
 
-@pytest.fixture
-def toy():
-    """Register the toy method as ``toy`` for one test."""
+@contextlib.contextmanager
+def registered_toy() -> Iterator[Any]:
+    """The toy method registered as ``toy`` inside the block (for fixtures wider than one test)."""
     from harness.config import config_class
     from methods import METHODS
 
     METHODS.register("toy", Toy, config=ToyConfig, variants=("double",), title="Toy",
                      description="a method defined in a test")
     config_class.cache_clear()
-    yield METHODS.info("toy")
-    METHODS.unregister("toy")
-    config_class.cache_clear()
+    try:
+        yield METHODS.info("toy")
+    finally:
+        METHODS.unregister("toy")
+        config_class.cache_clear()
+
+
+@pytest.fixture
+def toy():
+    """Register the toy method as ``toy`` for one test."""
+    with registered_toy() as info:
+        yield info
 
 

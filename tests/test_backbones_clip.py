@@ -129,10 +129,83 @@ def test_clip_checkpoint_with_wrong_keys_is_rejected_by_name(open_clip: types.Mo
 
 
 def test_our_bpe_tokenizer_matches_open_clip(open_clip: types.ModuleType) -> None:
-    from harness.backbones.tokenizer import ClipBPETokenizer
+    from harness.backbones.tokenizer import OPEN_CLIP_SPECIALS, ClipBPETokenizer
 
-    ours, ref = ClipBPETokenizer(context_length=32), open_clip.tokenizer.SimpleTokenizer(context_length=32)
+    ours = ClipBPETokenizer(context_length=32, special_tokens=OPEN_CLIP_SPECIALS)
+    ref = open_clip.tokenizer.SimpleTokenizer(context_length=32)
     texts = ["a robot arm closing a window", "The robot's gripper pushes the puck!!", "humanoid running 123 km/h",
-             "café — naïve &amp; ÜBER_test", "pick-place it'll we've", "word " * 40, ""]
+             "café — naïve &amp; ÜBER_test", "pick-place it'll we've", "word " * 40, "",
+             "a <|startoftext|>robot<|endoftext|> arm", "<start_of_text>a <END_OF_TEXT>"]
     np.testing.assert_array_equal(ours(texts), ref(texts).numpy())
     np.testing.assert_array_equal(ours(texts, context_length=77), open_clip.tokenize(texts).numpy())
+
+
+def _frame(h: int = 480, w: int = 640) -> np.ndarray:
+    """A rendered-looking uint8 frame: smooth gradients, a floor, a few solid shapes."""
+    y, x = np.mgrid[0:h, 0:w].astype(np.float32)
+    img = np.stack([x / w, y / h, 0.5 + 0.5 * np.sin(x / 37.0) * np.cos(y / 23.0)], -1) * 200 + 20
+    img[int(h * 0.7):, :] = (90, 110, 130)
+    img[100:220, 150:300] = (230, 40, 40)
+    img[260:300, 400:600] = (30, 200, 60)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _open_clip_eval_transform(img: np.ndarray, size: int, resize_mode: str) -> torch.Tensor:
+    """open_clip's eval ``image_transform`` on a PIL image, step by step (what torchvision does with PIL images)."""
+    from PIL import Image
+
+    im = Image.fromarray(img)
+    w, h = im.size
+    if resize_mode == "squash":
+        im = im.resize((size, size), Image.BICUBIC)
+    elif resize_mode == "shortest":  # torchvision Resize(int): long side int(size * long / short); CenterCrop
+        long = int(size * max(h, w) / min(h, w))
+        nh, nw = (size, long) if h <= w else (long, size)
+        im = im.resize((nw, nh), Image.BICUBIC)
+        top, left = int(round((nh - size) / 2.0)), int(round((nw - size) / 2.0))
+        im = im.crop((left, top, left + size, top + size))
+    else:  # longest: ResizeKeepRatio(longest=1) then CenterCropOrPad with fill 0
+        ratio = max(h / size, w / size)
+        nh, nw = max(1, round(h / ratio)), max(1, round(w / ratio))
+        canvas = Image.new("RGB", (size, size))
+        canvas.paste(im.resize((nw, nh), Image.BICUBIC), ((size - nw) // 2, (size - nh) // 2))
+        im = canvas
+    x = torch.from_numpy(np.asarray(im, np.float32) / 255.0).permute(2, 0, 1)[None]
+    return (x - torch.tensor(OPENAI_CLIP_MEAN).view(1, 3, 1, 1)) / torch.tensor(OPENAI_CLIP_STD).view(1, 3, 1, 1)
+
+
+def _cos(a: torch.Tensor, b: torch.Tensor) -> float:
+    return float(F.cosine_similarity(a.flatten(), b.flatten(), dim=0))
+
+
+@pytest.mark.parametrize("resize_mode", ["shortest", "squash", "longest"])
+def test_each_resize_mode_preprocesses_a_480x640_frame_like_open_clip(resize_mode: str) -> None:
+    img = _frame()
+    ours = clip_preprocess(torch.from_numpy(img)[None], 224, resize_mode=resize_mode)
+    ref = _open_clip_eval_transform(img, 224, resize_mode)
+    assert ours.shape == ref.shape == (1, 3, 224, 224)
+    assert _cos(ours, ref) >= 0.9999
+    others = [m for m in ("shortest", "squash", "longest") if m != resize_mode]
+    assert all(_cos(clip_preprocess(torch.from_numpy(img)[None], 224, resize_mode=m), ref) < 0.99 for m in others)
+
+
+def test_shortest_side_resize_truncates_the_long_side_like_torchvision() -> None:
+    img = torch.zeros((1, 101, 150, 3), dtype=torch.uint8)  # 32 * 150 / 101 = 47.52: torchvision keeps 47
+    img[..., 75:, :] = 255  # right half white: the crop offset shows in the first white column
+    x = clip_preprocess(img, 32)
+    ref = _open_clip_eval_transform(img[0].numpy(), 32, "shortest")
+    assert _cos(x, ref) >= 0.9999
+    with pytest.raises(ValueError, match="CLIP resize_mode 'fit' unknown; valid: shortest, longest, squash"):
+        clip_preprocess(img, 32, resize_mode="fit")
+
+
+def test_a_squash_tag_is_honoured(open_clip: types.ModuleType, monkeypatch: pytest.MonkeyPatch) -> None:
+    real = open_clip.get_pretrained_cfg
+    squash = {"resize_mode": "squash", "mean": OPENAI_CLIP_MEAN, "std": OPENAI_CLIP_STD}  # as ViT-H-14/dfn5b's
+    monkeypatch.setattr(open_clip, "get_pretrained_cfg", lambda m, tag: squash if tag == "squashed" else real(m, tag))
+    bb = make_backbone(f"clip:{TINY_NAME}/squashed", random_weights=True)
+    assert bb.resize_mode == "squash" and bb.info()["resize_mode"] == "squash"
+    assert _tiny().resize_mode == "shortest"
+    img = _frame(48, 64)
+    got = bb.preprocess(torch.from_numpy(img)[None])
+    assert _cos(got, _open_clip_eval_transform(img, 32, "squash")) >= 0.9999

@@ -65,6 +65,23 @@ def test_dictionary_file_loads_without_pickle(tmp_path) -> None:
         S3DWordTokenizer.from_file(tmp_path / "obj.npy")
 
 
+def test_a_dictionary_one_longer_than_the_table_builds_and_only_its_last_word_is_refused(tmp_path) -> None:
+    # HowTo100M's table holds 66,250 rows (ids 0..66,249, 0 pads); the official code accepts any dictionary
+    words = [f"w{i}" for i in range(66_250)]
+    path = tmp_path / "s3d_dict.npy"
+    np.save(path, np.array(words))
+    cfg = S3DConfig(width=0.125, embed_dim=16, word_embedding_dim=8, text_hidden=32)
+    assert cfg.num_embeddings == 66_250
+    bb = make_backbone("s3d-howto100m", dictionary=str(path), config=cfg, random_weights=True,
+                       frames_per_clip=4, image_size=16)
+    assert bb.tokenizer.tokenize("w0 w66248").tolist()[0][:2] == [1, 66_249]
+    assert bb.encode_text(["w66248 w0"]).shape == (1, 16)
+    with pytest.raises(ValueError, match=r"the word 'w66249' has dictionary id 66250, past the word-embedding table"):
+        bb.encode_text(["close w66249"])
+    # a word beyond the 16 kept is never looked up, as in the official code
+    assert bb.tokenizer.tokenize(" ".join(["w0"] * 16 + ["w66249"])).shape == (1, 16)
+
+
 def test_preprocessing_keeps_inputs_in_unit_range_and_crops_square() -> None:
     frames = torch.full((1, 4, 20, 30, 3), 255, dtype=torch.uint8)
     frames[:, :, :, :5] = 0  # left border, cropped away by the centre square crop
@@ -121,10 +138,25 @@ def test_raw_embeddings_give_the_original_dot_product() -> None:
     v, t = raw.encode_video(clips), raw.encode_text(["open the door"])
     with torch.inference_mode():
         ref_v = raw.model.encode_video(torch.from_numpy(clips).permute(0, 4, 1, 2, 3).float() / 255.0)
-    np.testing.assert_allclose(v, ref_v.numpy(), atol=1e-5)  # [B, 3, T, H, W] in [0, 1], as RoboCLIP feeds it
+    np.testing.assert_allclose(v, ref_v.numpy(), atol=1e-5)  # [B, 3, T, H, W] in [0, 1], S3D's README
     np.testing.assert_allclose(raw.similarity(v, t), v @ t[0], rtol=1e-5)
     normed = _tiny()
     normed.model.load_state_dict(raw.model.state_dict())
     np.testing.assert_allclose(normed.encode_video(clips), v / np.linalg.norm(v, axis=1, keepdims=True), atol=1e-5)
     with pytest.raises(ValueError, match="exactly 4 frames"):
         raw.encode_video(clips[:, :2])
+
+
+def test_raw_pixels_feed_s3d_the_uint8_values_as_roboclip_on_metaworld() -> None:
+    torch.manual_seed(3)
+    raw = _tiny(normalize=False, pixels="raw")
+    clips = np.random.default_rng(3).integers(0, 256, (2, 4, 16, 16, 3), dtype=np.uint8)
+    frames = torch.from_numpy(clips)
+    np.testing.assert_array_equal(s3d_preprocess(frames, 16, "raw").numpy(), frames.permute(0, 4, 1, 2, 3).float())
+    np.testing.assert_allclose(s3d_preprocess(frames, 16, "raw").numpy() / 255.0, s3d_preprocess(frames, 16), atol=1e-7)
+    with torch.inference_mode():
+        ref = raw.model.encode_video(frames.permute(0, 4, 1, 2, 3).float())  # no /255
+    np.testing.assert_allclose(raw.encode_video(clips), ref.numpy(), rtol=1e-5, atol=1e-5)
+    assert raw.info()["pixels"] == "raw" and _tiny().info()["pixels"] == "unit"
+    with pytest.raises(ValueError, match="S3D pixels 'bytes' unknown; valid: unit, raw"):
+        _tiny(pixels="bytes")

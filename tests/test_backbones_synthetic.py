@@ -87,3 +87,31 @@ def test_registry_lists_the_backbones_and_rejects_unknown_names() -> None:
     assert "viclip-l" in str(err.value) and "clip:<model>/<tag>" in str(err.value)
     with pytest.raises(ValueError, match="clip:<open_clip model>/<pretrained tag>"):
         backbone_factory("clip:ViT-B-32")
+
+
+def test_the_null_vlm_draws_u01_per_segment_whatever_the_states() -> None:
+    a = make_backbone("synthetic", task=FakeTask(), null=True, seed=4, view_bias={"az000": 0.3}, noise=0.0)
+    b = make_backbone("synthetic", task=FakeTask(), null=True, seed=4, view_bias={"az000": 0.3}, noise=0.0)
+    _, sa = a.encode_states(segments(500, seed=1), "az090")
+    _, sb = b.encode_states(segments(500, seed=2) * 0, "az090")  # other states, same scores
+    np.testing.assert_array_equal(sa, sb)
+    assert 0.0 <= sa.min() and sa.max() <= 1.0 and abs(float(sa.mean()) - 0.5) < 0.05
+    assert abs(np.corrcoef(sa, segments(500, seed=1)[..., 0].mean(1))[0, 1]) < 0.15
+    _, biased = make_backbone("synthetic", task=FakeTask(), null=True, seed=4, view_bias={"az000": 0.3}).encode_states(
+        segments(500, seed=1), "az000")
+    np.testing.assert_allclose(biased, sa + 0.3, rtol=1e-6)  # the view bias stays
+    assert a.info()["null"] and "null" in a.description
+
+
+def test_the_run_config_selects_the_null_vlm() -> None:
+    from core.config import ConfigError
+    from harness.config import resolve_config
+    from harness.video import VideoScorer
+    from tasks import get_task
+
+    spec = get_task("cw10", "push")
+    cfg = resolve_config({"method": "mvr", "vlm.backbone": "synthetic", "vlm.synthetic_progress": "null"})
+    assert VideoScorer(cfg, spec, "synthetic", None).backbone.null
+    assert not VideoScorer(resolve_config({"method": "mvr"}), spec, "synthetic", None).backbone.null
+    with pytest.raises(ConfigError, match="vlm.synthetic_progress must be one of task, null, got 'oracle'"):
+        resolve_config({"method": "mvr", "vlm.synthetic_progress": "oracle"})

@@ -107,6 +107,8 @@ def test_tokenizer_pads_and_truncates_to_32() -> None:
     assert long.shape == (1, 32) and long[0, 0] == 49406 and long[0, -1] == 49407 and (long[0] != 0).all()
     assert tok.decode(short[0]) == "a robot arm closing a window"
     assert tok.tokenize("HELLO   World").tolist() == tok.tokenize("hello world").tolist()
+    # the literal special tokens map to their ids, as in the official tokenizer (not BPE-split)
+    assert tok.encode("a <|startoftext|>robot<|EndOfText|>") == [320, 49406, 8797, 49407]
 
 
 def _tiny_backbone(weights: str | None = None, **kw: object):  # noqa: ANN202

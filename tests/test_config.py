@@ -139,3 +139,76 @@ def _float_keys():
 def test_every_float_field_refuses_nan_and_infinities(method, key, bad):
     with pytest.raises(ConfigError, match=f"{key} must be a finite number"):
         resolve_config({"method": method, key: bad})
+
+
+@pytest.mark.parametrize(
+    "overrides, fragment",
+    [  # values as the Python API and config files pass them: the field's kind or nothing
+        ({"agent.batch_size": True}, "agent.batch_size=True is not valid; expected an integer"),
+        ({"agent.batch_size": 64.5}, "agent.batch_size=64.5 is not valid; expected an integer"),
+        ({"agent.batch_size": [64]}, "agent.batch_size=[64] is not valid; expected an integer"),
+        ({"agent.gamma": False}, "agent.gamma=False is not valid; expected a number"),
+        ({"agent.ent_coef": [0.1]}, "agent.ent_coef=[0.1] is not valid; expected a string"),
+        ({"log.progress": 1}, "log.progress=1 is not valid; expected true or false"),
+        ({"agent.net_arch": [True, 64]}, "agent.net_arch=[True, 64] is not valid; expected comma-separated integers"),
+        ({"method": "mvr", "mvr.views": ("az000", 1)}, "mvr.views=('az000', 1) is not valid; expected comma-separated"),
+        ({"agent.name": ["tqc"]}, "agent.name=['tqc'] is not valid; choose one of: tqc, sac"),
+        ({"agent.learning_rate_end": 0.01}, "agent.learning_rate_end (0.01) must be <= agent.learning_rate_start"),
+        ({"agent.buffer_size": 100}, "agent.buffer_size (100) must be >= agent.batch_size (256)"),
+        ({"steps": 10**10}, "steps must be at most 1,000,000,000"),
+        ({"seed": 2**31}, "seed must be at most 2,147,483,647"),
+        ({"vlm.synthetic_bias": "az180"}, "vlm.synthetic_bias expects view=value pairs"),
+        ({"vlm.backbone": "bogus"}, "vlm.backbone: unknown backbone 'bogus'"),
+        ({"out": ""}, "out must be a directory path, got ''"),
+    ],
+)
+def test_api_values_of_the_wrong_kind_or_out_of_relation_fail(overrides, fragment):
+    with pytest.raises(ConfigError) as err:
+        resolve_config(overrides, paper_budget=1000)
+    assert fragment in str(err.value)
+
+
+def test_int_text_keeps_its_precision_and_integral_floats_pass():
+    cfg = resolve_config({"seed": "2147483647", "agent.batch_size": 64.0, "eval.every": "1_000", "steps": 1e6})
+    assert (cfg.seed, cfg.agent.batch_size, cfg.eval.every, cfg.steps) == (2**31 - 1, 64, 1000, 10**6)
+
+
+def test_out_must_be_a_writable_directory(tmp_path):
+    (tmp_path / "f").write_text("x")
+    assert resolve_config({"out": str(tmp_path / "new" / "runs")}).out == str(tmp_path / "new" / "runs")
+    assert not (tmp_path / "new").exists()  # checking creates nothing
+    for out, fragment in ((tmp_path / "f", "is a file, not a directory"), (tmp_path / "f" / "runs", "is under a file"),
+                          ("/proc/harness-runs", "is not writable")):
+        with pytest.raises(ConfigError, match=fragment):
+            resolve_config({"out": str(out)})
+
+
+def test_config_files_must_be_a_table_in_text(tmp_path):
+    from core.config import load_config_file
+
+    for name, content, fragment in (("a.json", b"[1]", "not an array"), ("b.json", b"null", "not null"),
+                                    ("c.toml", b"\xff\xfe", "is not a TOML text file"),
+                                    ("d.yml", b"a: 1", "is neither .toml nor .json")):
+        (tmp_path / name).write_bytes(content)
+        with pytest.raises(ConfigError, match=fragment):
+            load_config_file(tmp_path / name)
+    with pytest.raises(ConfigError, match="is a directory"):
+        load_config_file(tmp_path)
+
+
+def test_check_devices_names_the_key_and_the_devices_there(monkeypatch):
+    import torch
+
+    from harness.config import check_devices
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    check_devices(resolve_config({"method": "mvr", "vlm.device": "cpu", "mvr.device": "auto"}))
+    with pytest.raises(ConfigError, match=r"mvr.device='cuda': CUDA is not available on this machine; valid devices "
+                                          r"here: auto, cpu"):
+        check_devices(resolve_config({"method": "mvr", "mvr.device": "cuda"}))
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 2)
+    check_devices(resolve_config({"vlm.device": "cuda:1"}))
+    with pytest.raises(ConfigError, match=r"vlm.device='cuda:2': this machine has 2 CUDA device\(s\); valid devices "
+                                          r"here: auto, cpu, cuda, cuda:0, cuda:1"):
+        check_devices(resolve_config({"vlm.device": "cuda:2"}))

@@ -218,3 +218,16 @@ def test_asking_for_cuda_without_it_names_the_key(capsys, tmp_path):
     err = capsys.readouterr().err
     assert rc == 2 and "mvr.device='cuda'" in err and "CUDA is not available" in err, err
     assert not any(tmp_path.iterdir())  # no stub run directory left behind
+
+
+def test_no_reg_sparse_drops_l_reg_and_trains_on_the_sparse_task_reward() -> None:
+    from harness.config import resolve_config
+    from harness.training import build_method
+    from methods.mvr.method import variant_spec
+    from tasks import get_task
+
+    spec = get_task("cw10", "window-close")
+    for variant, reg, sparse in (("no-reg-sparse", False, True), ("sparse", True, True), ("no-reg", False, False),
+                                 (None, True, False)):
+        m = build_method(resolve_config({"method": "mvr", "variant": variant, "steps": 100}), spec)
+        assert (variant_spec(variant).use_reg, m.sparse_task_reward) == (reg, sparse), variant

@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -71,24 +72,125 @@ def test_a_different_config_in_the_same_directory_is_refused(uninterrupted):
     assert proc.returncode == 2 and "different config" in log and "agent.gamma" in log
 
 
-def test_sigkill_after_first_checkpoint_then_rerun_resumes_identically(uninterrupted, tmp_path):
-    ref, _ = uninterrupted
-    proc = harness(*TINY, "--out", str(tmp_path))
-    state = tmp_path / RUN / "checkpoint" / "state.json"
-    deadline = time.time() + 300
-    while not state.exists() and proc.poll() is None and time.time() < deadline:
-        time.sleep(0.05)
-    assert state.exists(), proc.communicate()[0]
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert not (tmp_path / RUN / "summary.json").exists()
-    assert json.loads(state.read_text())["step"] == 784
+# One tiny run per method, the synthetic backbone's noise on: everything that shapes a run's future (the
+# backbone's noise generator included) must be in the checkpoint for the resumed run to end identically.
+TINY_RUN = {"steps": 608, "env.n_envs": 2, "agent.learning_starts": 200, "eval.every": 304, "eval.episodes": 1,
+            "checkpoint.every": 304, "agent.batch_size": 32, "agent.net_arch": "32,32", "agent.buffer_size": 20000,
+            "agent.gradient_steps": 1, "log.progress": False, "log.tensorboard": False,
+            "vlm.backbone": "synthetic", "vlm.synthetic_noise": 0.05}
+METHOD_RUNS = {  # humanoid episodes end early (falls), so filmed episodes come soon; task-only: MetaWorld mid-episode
+    "task-only": ("cw10", "window-close", {}),
+    "mvr": ("humanoid", "stand", {"mvr.render_every": 1, "mvr.segment_length": 16, "mvr.segment_stride": 16,
+                                  "mvr.update_every": 300, "mvr.min_segments": 8, "mvr.pairs_per_epoch": 256,
+                                  "mvr.batch_pairs": 64, "mvr.max_epochs": 3, "mvr.hidden": 32, "mvr.embed_dim": 16}),
+    "vlm-rm": ("humanoid", "stand", {"vlm_rm.update_every": 300, "vlm_rm.render_every": 1, "vlm_rm.hidden": 32,
+                                     "vlm_rm.max_epochs": 5}),
+    "roboclip": ("humanoid", "stand", {"roboclip.update_every": 300}),
+    "furl": ("humanoid", "stand", {"furl.render_every": 1, "furl.update_every": 300, "furl.hidden": 32,
+                                   "furl.max_epochs": 3, "furl.proj_batch_size": 32, "furl.relay_segments": "20,30",
+                                   "furl.relay_net_arch": "32,32"}),
+}
+TIMING = ("wall_s", "relabel_s", "fit_s", "wall_time_s")
 
-    resumed = harness(*TINY, "--out", str(tmp_path))
-    log = resumed.communicate(timeout=600)[0]
-    assert resumed.returncode == 0, log
-    assert "[resume]" in log and "from step 784" in log
-    summary = json.loads((tmp_path / RUN / "summary.json").read_text())
-    assert summary["steps"] == 2400
-    # SBX on CPU is deterministic: the resumed run's evaluations equal the uninterrupted run's
-    assert eval_rows(tmp_path / RUN) == eval_rows(ref)
+
+def method_run(method):
+    """(resolve_config's dict, the same run as ``harness run`` arguments) of ``method``'s tiny noisy run."""
+    suite, task, extra = METHOD_RUNS[method]
+    sets = {**TINY_RUN, **extra}
+    args = ["run", "--method", method, "--suite", suite, "--task", task]
+    for k, v in sets.items():
+        args += ["--steps", str(v)] if k == "steps" else ["--set", f"{k}={str(v).lower() if v is False else v}"]
+    return {"method": method, "suite": suite, "task": task, **sets}, args
+
+
+def results(path):
+    """eval.csv and updates.csv rows and summary.json, without wall-clock timings."""
+    out = {}
+    for name in ("eval.csv", "updates.csv"):
+        with open(path / name) if (path / name).exists() else open(os.devnull) as f:
+            out[name] = [{k: v for k, v in row.items() if k not in TIMING} for row in csv.DictReader(f)]
+    out["summary"] = {k: v for k, v in json.loads((path / "summary.json").read_text()).items() if k not in TIMING}
+    return out
+
+
+def sigkill_after_first_checkpoint(args, run_path):
+    """Start ``harness run`` and a thread that SIGKILLs it once its first checkpoint exists; join it for the
+    checkpoint's state (meanwhile this process is free: the uninterrupted run trains here, on another core)."""
+    proc = harness(*args)
+    state = run_path / "checkpoint" / "state.json"
+    seen: dict = {}
+
+    def kill_at_checkpoint():
+        deadline = time.time() + 300
+        while not state.exists() and proc.poll() is None and time.time() < deadline:
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)
+        seen["log"] = proc.communicate()[0]
+        seen["state"] = json.loads(state.read_text()) if state.exists() else None
+
+    thread = threading.Thread(target=kill_at_checkpoint, daemon=True)
+    thread.start()
+
+    def join():
+        thread.join(600)
+        assert seen.get("state") is not None, seen.get("log")
+        assert proc.returncode == -signal.SIGKILL and not (run_path / "summary.json").exists(), seen["log"]
+        return seen["state"]
+
+    return join
+
+
+@pytest.mark.parametrize("method", [pytest.param(m, marks=pytest.mark.slow) if m == "furl" else m
+                                    for m in METHOD_RUNS])  # furl: a second (relay) agent to compile and train
+def test_sigkill_after_first_checkpoint_then_rerun_resumes_identically(method, tmp_path):
+    from harness.config import resolve_config
+    from harness.runs import run_dir
+    from harness.training import train
+
+    values, args = method_run(method)
+    cfg = resolve_config({**values, "out": str(tmp_path / "killed")})
+    killed = sigkill_after_first_checkpoint([*args, "--out", cfg.out], run_dir(cfg))
+    whole = train(resolve_config({**values, "out": str(tmp_path / "whole")}), log=lambda *_: None)
+    assert killed()["step"] == 304
+
+    notes = []
+    resumed = train(cfg, log=notes.append)  # the rerun of the same command
+    assert resumed.status == "resumed" and any("[resume]" in n and "from step 304" in n for n in notes), notes
+    ours, ref = results(resumed.path), results(whole.path)
+    assert ours["summary"]["steps"] == 608 and len(ref["eval.csv"]) == 2
+    if method != "task-only":
+        assert len(ref["updates.csv"]) == 2  # updates before and after the checkpoint, on noisy scores
+    # SBX on CPU is deterministic: the resumed run ends with the uninterrupted run's results
+    assert ours == ref
+
+
+@pytest.mark.slow
+def test_a_second_run_of_a_directory_in_use_exits_2_at_once_and_the_first_ends_undisturbed(uninterrupted, tmp_path):
+    ref, _ = uninterrupted
+    first = harness(*TINY, "--out", str(tmp_path))
+    state, lock = tmp_path / RUN / "checkpoint" / "state.json", tmp_path / RUN / ".lock"
+    deadline = time.time() + 300
+    while not state.exists() and first.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    assert state.exists(), first.communicate()[0]
+    assert lock.read_text().split()[0] == str(first.pid)  # the holder's pid (and host) in the lock file
+    first.send_signal(signal.SIGSTOP)  # mid-run, holding the lock: the second start must not wait for it
+    try:
+        from harness.show import show
+
+        assert f"training now (pid {first.pid} on " in show(tmp_path / RUN)
+        t0 = time.time()
+        second = subprocess.run([sys.executable, "-m", "harness.cli", *TINY, "--out", str(tmp_path)],
+                                capture_output=True, text=True, timeout=120)
+        took = time.time() - t0
+    finally:
+        first.send_signal(signal.SIGCONT)
+    assert second.returncode == 2, second.stdout + second.stderr
+    assert second.stderr.count("\n") == 1 and "Traceback" not in second.stderr, second.stderr
+    assert "is in use" in second.stderr and f"pid {first.pid} on " in second.stderr, second.stderr
+    log = first.communicate(timeout=600)[0]
+    assert first.returncode == 0, log
+    assert eval_rows(tmp_path / RUN) == eval_rows(ref)  # the first run's results, as if it had been alone
+    summary = {k: v for k, v in json.loads((tmp_path / RUN / "summary.json").read_text()).items() if k not in TIMING}
+    assert summary == {k: v for k, v in json.loads((ref / "summary.json").read_text()).items() if k not in TIMING}
+    assert took < 60 and lock.read_text() == ""  # released at the end (a SIGKILL would release it too)

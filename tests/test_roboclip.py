@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from core.config import ConfigError
 from core.state_io import load_tree, save_tree
 from harness.agents import rollout_transitions
 from harness.config import resolve_config
@@ -90,7 +91,8 @@ def test_variants_pick_their_backbones_and_one_clip_per_episode(tmp_path):
     adapted = RoboClip(resolve_config({"method": "roboclip", "steps": 100}), spec)
     original = RoboClip(resolve_config({"method": "roboclip", "variant": "original", "steps": 100}), spec)
     assert adapted.backbone == "viclip-l" and adapted.backbone_options == {} and adapted.view == "corner2"
-    assert original.backbone == "s3d-howto100m" and original.backbone_options == {"normalize": False}
+    # RoboCLIP's metaworld_envs.py feeds S3D 0-255 (its /255 is commented out)
+    assert original.backbone == "s3d-howto100m" and original.backbone_options == {"normalize": False, "pixels": "raw"}
     assert (adapted.segment_length, adapted.segment_stride) == (0, 0)
     cfg = resolve_config({"method": "roboclip", "vlm.backbone": "synthetic", "steps": 100})
     scorer = VideoScorer(cfg, spec, "synthetic", None, length=0, stride=0)
@@ -148,3 +150,20 @@ def test_state_survives_checkpoint_and_resume(tmp_path):
     b.update(200)
     x = rng.normal(size=(20, 39)).astype(np.float32)
     np.testing.assert_allclose(a.f(x), b.f(x), atol=1e-6)
+
+
+def test_pixel_range_follows_the_repository_per_domain_and_can_be_chosen():
+    cw10, humanoid = get_task("cw10", "push"), get_task("humanoid", "walk")
+
+    def options(spec, **kv):  # noqa: ANN001, ANN003, ANN202
+        return RoboClip(resolve_config({"method": "roboclip", "steps": 100, **kv}), spec).backbone_options
+
+    assert options(humanoid, variant="original") == {"normalize": False, "pixels": "unit"}  # the kitchen wrapper's /255
+    assert options(cw10, variant="original", **{"roboclip.pixels": "unit"}) == {"normalize": False, "pixels": "unit"}
+    # adapted on S3D (the backbone ablation) keeps S3D's documented [0, 1] and the cosine
+    assert options(cw10, **{"vlm.backbone": "s3d-howto100m"}) == {"pixels": "unit"}
+    assert options(cw10, **{"vlm.backbone": "s3d-howto100m", "roboclip.pixels": "raw"}) == {"pixels": "raw"}
+    with pytest.raises(ValueError, match="roboclip.pixels='raw' applies to the s3d-howto100m backbone only"):
+        options(cw10, **{"roboclip.pixels": "raw"})
+    with pytest.raises(ConfigError, match="roboclip.pixels must be one of auto, unit, raw, got 'bytes'"):
+        resolve_config({"method": "roboclip", "roboclip.pixels": "bytes"})

@@ -26,23 +26,65 @@ def test_segment_starts_keep_only_full_segments() -> None:
         segment_starts(100, stride=0)
 
 
-def test_frame_indices_are_bin_centres_or_bin_starts() -> None:
-    assert frame_indices(0, 64, 8).tolist() == [4, 12, 20, 28, 36, 44, 52, 60]
-    assert frame_indices(64, 64, 8).tolist() == [68, 76, 84, 92, 100, 108, 116, 124]
-    assert frame_indices(0, 64, 8, align="start").tolist() == [0, 8, 16, 24, 32, 40, 48, 56]
-    assert frame_indices(0, 128, 8, align="start").tolist() == list(range(0, 128, 16))  # the MVR code's sampling
-    assert frame_indices(10, 64, 32).tolist() == [10 + 1 + 2 * i for i in range(32)]  # S3D: 32 of 64
-    assert frame_indices(0, 64, 1).tolist() == [32]  # one image per segment (CLIP)
-    assert frame_indices(0, 10, 3).tolist() == [1, 5, 8]  # floor((2i + 1) * 10 / 6)
-    assert frame_indices(0, 64, 0).tolist() == []
+def test_frame_indices_of_each_alignment() -> None:
+    # start (the default): each bin's first step, MVR's code and InternVideo's frames2tensor demo
+    assert frame_indices(0, 64, 8).tolist() == [0, 8, 16, 24, 32, 40, 48, 56]
+    assert frame_indices(64, 64, 8, align="start").tolist() == [64, 72, 80, 88, 96, 104, 112, 120]
+    assert frame_indices(0, 128, 8, align="start").tolist() == list(range(0, 128, 16))
+    assert frame_indices(0, 128, 32, align="start").tolist() == list(range(0, 128, 4))  # RoboCLIP's every 4th
+    assert frame_indices(0, 10, 3, align="start").tolist() == [0, 3, 6]  # floor(i * 10 / 3)
+    # middle: InternVideo's evaluation, (first + last) // 2 of bins [floor(i L / n), floor((i + 1) L / n) - 1]
+    assert frame_indices(0, 64, 8, align="middle").tolist() == [3, 11, 19, 27, 35, 43, 51, 59]
+    assert frame_indices(0, 10, 3, align="middle").tolist() == [1, 4, 7]  # bins 0-2, 3-5, 6-9
+    # bins of 37 steps: 0, 4, 9, 13, 18, 23, 27, 32, 37 (np.linspace(0, 37, 9).astype(int), InternVideo's)
+    assert frame_indices(100, 37, 8, align="middle").tolist() == [101, 106, 110, 115, 120, 124, 129, 134]
+    # center: floor((2i + 1) L / 2n)
+    assert frame_indices(0, 64, 8, align="center").tolist() == [4, 12, 20, 28, 36, 44, 52, 60]
+    assert frame_indices(64, 64, 8, align="center").tolist() == [68, 76, 84, 92, 100, 108, 116, 124]
+    assert frame_indices(10, 64, 32, align="center").tolist() == [10 + 1 + 2 * i for i in range(32)]
+    assert frame_indices(0, 10, 3, align="center").tolist() == [1, 5, 8]
+    for align in ("start", "middle", "center"):
+        assert frame_indices(0, 64, 1, align=align).tolist() == {"start": [0], "middle": [31], "center": [32]}[align]
+        assert frame_indices(0, 64, 0, align=align).tolist() == []
+        idx = frame_indices(5, 50, 7, align=align)  # inside the segment, one frame per bin, increasing
+        assert idx.min() >= 5 and idx.max() < 55 and (np.diff(idx) > 0).all()
     with pytest.raises(ValueError):
         frame_indices(0, 4, 5)
+    with pytest.raises(ValueError, match="align must be one of start, middle, center, got 'end'"):
+        frame_indices(0, 64, 8, align="end")  # type: ignore[arg-type]
+
+
+def test_frame_alignment_is_a_config_choice_of_each_clip_method(tmp_path) -> None:
+    from core.config import ConfigError
+    from harness.config import resolve_config, to_dict
+    from harness.training import build_method
+    from tasks import get_task
+
+    spec = get_task("cw10", "push")
+    for method in ("mvr", "roboclip"):
+        assert build_method(resolve_config({"method": method, "steps": 100}), spec).frame_align == "start"
+        cfg = resolve_config({"method": method, "steps": 100, f"{method}.frame_align": "middle"})
+        assert build_method(cfg, spec).frame_align == "middle"
+        assert to_dict(cfg)[method]["frame_align"] == "middle"  # recorded in config.json
+        with pytest.raises(ConfigError, match=f"{method}.frame_align must be one of start, middle, center, got 'end'"):
+            resolve_config({"method": method, f"{method}.frame_align": "end"})
+    # the run's scorer renders with the method's alignment
+    from harness.runs import RunDir
+    from harness.training import TrainingSession
+
+    cfg = resolve_config({"method": "mvr", "steps": 100, "vlm.backbone": "synthetic", "mvr.frame_align": "center",
+                          "env.n_envs": 1})
+    run = RunDir(tmp_path / "r")
+    run.create(cfg, spec)
+    session = TrainingSession(cfg, spec, run)
+    assert session.scorer is not None and session.scorer.align == "center"
 
 
 def test_segment_frame_indices_and_states() -> None:
-    starts, idx = segment_frame_indices(200, length=64, stride=32, n_frames=4)
+    starts, idx = segment_frame_indices(200, length=64, stride=32, n_frames=4, align="center")
     assert starts.tolist() == [0, 32, 64, 96, 128]
     assert idx[1].tolist() == [40, 56, 72, 88] and idx.shape == (5, 4)
+    assert segment_frame_indices(200, length=64, stride=32, n_frames=4)[1][1].tolist() == [32, 48, 64, 80]
     states = np.arange(200 * 2, dtype=float).reshape(200, 2)
     seg = segment_states(states, 64, 64)
     assert seg.shape == (3, 64, 2) and np.array_equal(seg[2], states[128:192])
@@ -96,7 +138,8 @@ class CountingRenderer:
 def test_render_segments_draws_only_the_sampled_frames(scene) -> None:  # noqa: ANN001
     renderer, states = scene
     counting = CountingRenderer(renderer)
-    out = render_segment_frames(counting, states, "az000", length=32, stride=32, n_frames=4)  # type: ignore[arg-type]
+    out = render_segment_frames(counting, states, "az000", length=32, stride=32, n_frames=4,  # type: ignore[arg-type]
+                                align="center")
     assert out.starts.tolist() == [0, 32, 64]
     assert out.indices.tolist() == [[4, 12, 20, 28], [36, 44, 52, 60], [68, 76, 84, 92]]
     assert out.frames.shape == (3, 4, 24, 24, 3) and out.frames.dtype == np.uint8

@@ -98,7 +98,7 @@ def test_variants_apply_only_to_methods_that_have_them(tmp_path):
     ("main", (9 * 3 + 10 * 5) * 4), ("components", 4 * 3 * 5), ("views", 4 * 3 * 5), ("fixed-view", 4 * 3 * 5),
     ("pooling", 4 * 3 * 2), ("backbone", 4 * 3 * (1 + 3)), ("weight", 4 * 3 * 3), ("algorithms", 4 * 3 * 4),
     ("all-view", 4 * 3 * 3), ("reward-components", 4 * 3 * 3), ("hand-camera", 10 * 5 * 3),
-    ("sparse", 10 * 5 * 3), ("furl", 9 * 3 * 2),
+    ("sparse", 10 * 5 * 3), ("furl", 9 * 3 * 2), ("oracle", 2 * 3 * 4),
 ])
 def test_named_grid_counts_follow_the_paper(name, count):
     assert count_grid(name) == count
@@ -291,6 +291,59 @@ def test_a_killed_worker_fails_its_run_after_the_retries(tmp_path):
     assert store.read(run.id)["state"] == "failed"
 
 
+def _locked_worker(payload: dict) -> None:
+    """A worker that finds its run directory locked by another process (as `execute_run` records it)."""
+    StateStore(payload["state_root"]).update(payload["id"], state="locked", attempt=payload["attempt"],
+                                             error="in use: another process (pid 1 on here) is training this run")
+    sys.exit(3)
+
+
+@contextlib.contextmanager
+def _held_by_another_process(path: Path):
+    """``path``'s run lock held by a child process (as a ``harness run`` of it would) inside the block; its pid."""
+    code = ("import sys; from pathlib import Path; from harness.runs import run_lock\n"
+            "with run_lock(Path(sys.argv[1])):\n    print('held', flush=True); sys.stdin.read()")
+    proc = subprocess.Popen([sys.executable, "-c", code, str(path)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            text=True, cwd=ROOT)
+    try:
+        assert proc.stdout.readline().strip() == "held"
+        yield proc.pid
+    finally:
+        proc.stdin.close()
+        proc.wait(30)
+
+
+def test_a_run_another_process_trains_is_reported_and_left_alone(tmp_path, capsys):
+    from core.config import to_dict
+    from harness.runs import RunLocked
+    from harness.sweep.command import run_sweep
+    from harness.sweep.workers import execute_run
+
+    args = sweep_args("--tasks", "push", "--steps", "1600", "--out", str(tmp_path))
+    (run,) = expand(spec := spec_from_args(args))
+    store = StateStore.for_out(tmp_path)
+    with _held_by_another_process(run.path) as pid:
+        status = observe(run, store)
+        assert status.state == "locked" and f"pid {pid} on " in status.error
+        assert run_sweep([run], spec, store, args) == 1  # not done, not crashed
+        out = capsys.readouterr().out
+        assert f"{run.id} {run.name}  locked: {run.path} is being trained by pid {pid}" in out, out
+        assert "1 run(s) were being trained by another process" in out and "0 to run" in out
+        # a worker that finds it locked (taken after the sweep looked) records it as locked, without a traceback
+        payload = {"id": run.id, "config": to_dict(run.cfg), "state_root": str(store.root), "attempt": 1}
+        with pytest.raises(RunLocked, match=f"pid {pid} on "):
+            execute_run(payload)
+        assert store.read(run.id)["state"] == "locked" and f"pid {pid}" in store.read(run.id)["error"]
+        log = store.log_path(run.id).read_text()
+        assert "[locked]" in log and "Traceback" not in log
+    assert sorted(p.name for p in run.path.iterdir()) == [".lock"]  # nothing of the run was written
+    assert observe(run, store).state == "pending"  # the holder ended: the run is the sweep's to run again
+    events: list[tuple[str, str]] = []
+    outcomes = run_local([run], store, workers=1, retries=2, target=_locked_worker,
+                         progress=lambda r, state, detail="": events.append((state, detail)))
+    assert [e[0] for e in events] == ["running", "locked"] and outcomes[run.id].state == "locked"  # no retries
+
+
 @pytest.fixture(scope="module")
 def killed_then_rerun(tmp_path_factory):
     """A 3-run sweep with one worker, SIGKILLed once its first run completed; then rerun with two workers."""
@@ -427,3 +480,20 @@ seeds = "0-1"
         log.close()
         shutil.rmtree(temp, ignore_errors=True)
 
+
+
+def test_the_oracle_grid_fixes_its_vlm_and_labels_only_the_null_arm():
+    runs = expand(SweepSpec(blocks=GRIDS["oracle"].blocks, block_sets=tuple(dict(b.sets) for b in
+                                                                             GRIDS["oracle"].blocks)))
+    arms = {}
+    for r in runs:
+        c = r.cfg
+        arms.setdefault((c.method, c.variant, c.label), set()).add((c.task, c.seed))
+        if c.method == "mvr":
+            assert (c.vlm.backbone, c.vlm.synthetic_bias, c.vlm.synthetic_noise) == ("synthetic", "az000=0.3", 0.05)
+            assert c.vlm.synthetic_progress == ("null" if c.label else "task")
+        else:
+            assert c.vlm.backbone is None
+    assert set(arms) == {("task-only", "sparse", None), ("mvr", "sparse", None), ("mvr", "sparse", "vlm=null"),
+                         ("mvr", "no-reg-sparse", None)}
+    assert all(len(v) == 6 for v in arms.values())

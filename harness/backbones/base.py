@@ -87,6 +87,14 @@ class VideoTextBackbone(ABC):
         emb = self.encode_video(frames)
         return emb, self.similarity(emb, self.prompt_embedding(prompt))
 
+    def state_dict(self) -> dict[str, Any]:
+        """What shapes the backbone's future outputs beyond its weights (a generator's state), for checkpoints;
+        empty for deterministic models."""
+        return {}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:  # noqa: B027  (stateless by default)
+        """Restore `state_dict`."""
+
     def info(self) -> dict[str, Any]:
         """What to record with a run: name, description and shape facts."""
         return {

@@ -3,11 +3,11 @@
 open_clip builds the model (``create_model(name, pretrained=None)``) and tokenizer; the weights are
 resolved by the harness (explicit path, env var, cache) and loaded by it strictly (safetensors or
 ``torch.load(weights_only=True)``), so open_clip never downloads at training time. Images are
-preprocessed here in torch with open_clip's default transform re-implemented (bicubic resize of the
-shorter side, centre crop, OpenAI CLIP mean/std, or the tag's own statistics), because open_clip's
-transforms need torchvision. ``import open_clip`` itself imports torchvision, so these backbones need a
-torchvision build matching the installed torch (``pip install open-clip-torch torchvision``); the
-ViCLIP, S3D and synthetic backbones do not.
+preprocessed here in torch with open_clip's eval transform re-implemented for the tag's ``resize_mode``
+(shortest: bicubic resize of the shorter side and centre crop; squash; longest), mean/std and
+interpolation, because open_clip's transforms need torchvision. ``import open_clip`` itself imports
+torchvision, so these backbones need a torchvision build matching the installed torch (``pip install
+open-clip-torch torchvision``); the ViCLIP, S3D and synthetic backbones do not.
 
 Video: ``frames_per_clip`` = 1 by default (one image per segment, VLM-RM style); given T frames, a
 clip's embedding is the mean of its T normalised frame embeddings, re-normalised (``pooling="mean"``),
@@ -26,7 +26,13 @@ import torch
 from harness.backbones.base import TorchBackbone
 from harness.backbones.checkpoint import load_checked, read_state_dict
 from harness.backbones.openclip import import_open_clip
-from harness.backbones.preprocessing import OPENAI_CLIP_MEAN, OPENAI_CLIP_STD, check_video_batch, clip_preprocess
+from harness.backbones.preprocessing import (
+    CLIP_RESIZE_MODES,
+    OPENAI_CLIP_MEAN,
+    OPENAI_CLIP_STD,
+    check_video_batch,
+    clip_preprocess,
+)
 
 DEFAULT_CLIP = "clip:ViT-H-14/laion2b_s32b_b79k"
 POOLINGS = ("mean",)
@@ -47,7 +53,8 @@ class ClipBackbone(TorchBackbone):
 
     def __init__(self, name: str, model: torch.nn.Module, tokenizer: Any, *, image_size: int,
                  mean: tuple[float, ...] = OPENAI_CLIP_MEAN, std: tuple[float, ...] = OPENAI_CLIP_STD,
-                 interpolation: str = "bicubic", embed_dim: int, frames_per_clip: int = 1, pooling: str = "mean",
+                 interpolation: str = "bicubic", resize_mode: str = "shortest", embed_dim: int,
+                 frames_per_clip: int = 1, pooling: str = "mean",
                  device: str | torch.device = "cpu", batch_size: int = 32, description: str = "",
                  weights_path: Path | None = None) -> None:
         if pooling not in POOLINGS:
@@ -56,14 +63,16 @@ class ClipBackbone(TorchBackbone):
         self.name, self.description, self.weights_path = name, description, weights_path
         self.tokenizer, self.pooling = tokenizer, pooling
         self.image_size, self.embed_dim, self.frames_per_clip = image_size, embed_dim, frames_per_clip
-        self.mean, self.std, self.interpolation = tuple(mean), tuple(std), interpolation
+        if resize_mode not in CLIP_RESIZE_MODES:
+            raise ValueError(f"CLIP resize_mode {resize_mode!r} unknown; valid: {', '.join(CLIP_RESIZE_MODES)}")
+        self.mean, self.std, self.interpolation, self.resize_mode = tuple(mean), tuple(std), interpolation, resize_mode
 
     def _check_frames(self, frames: np.ndarray) -> None:
         check_video_batch(frames)  # any number of frames: they are pooled
 
     def preprocess(self, images: torch.Tensor) -> torch.Tensor:
         """uint8[N, H, W, 3] -> the model's normalised input [N, 3, S, S]."""
-        return clip_preprocess(images, self.image_size, self.mean, self.std, self.interpolation)
+        return clip_preprocess(images, self.image_size, self.mean, self.std, self.interpolation, self.resize_mode)
 
     def _video_batch(self, frames: torch.Tensor) -> torch.Tensor:
         b, t = frames.shape[:2]
@@ -74,7 +83,8 @@ class ClipBackbone(TorchBackbone):
         return self.model.encode_text(self.tokenizer(texts).to(self.device))
 
     def info(self) -> dict:
-        return {**super().info(), "weights": str(self.weights_path) if self.weights_path else "random"}
+        return {**super().info(), "resize_mode": self.resize_mode,
+                "weights": str(self.weights_path) if self.weights_path else "random"}
 
 
 def make_clip(name: str = DEFAULT_CLIP, *, device: str = "cpu", batch_size: int = 32, weights: str | None = None,
@@ -85,13 +95,14 @@ def make_clip(name: str = DEFAULT_CLIP, *, device: str = "cpu", batch_size: int 
 
     model_name, tag = parse_clip_name(name)
     path = None if random_weights else resolve_backbone_weights(name, weights, download)
+    state = read_state_dict(path, name) if path is not None else None  # a bad file fails before the build
     open_clip = import_open_clip()
     kwargs: dict[str, Any] = {"pretrained": None}
     if "pretrained_text" in inspect.signature(open_clip.create_model).parameters:
         kwargs["pretrained_text"] = False  # no base-tower downloads: the full checkpoint is loaded below
     model = open_clip.create_model(model_name, **kwargs)
-    if path is not None:
-        load_checked(model, read_state_dict(path), str(path))
+    if state is not None:
+        load_checked(model, state, str(path), name=name)
     pre = _pretrained_preprocess(open_clip, model_name, tag, model)
     size = pre.get("size", getattr(model.visual, "image_size", 224))
     size = int(size[0] if isinstance(size, list | tuple) else size)
@@ -100,6 +111,7 @@ def make_clip(name: str = DEFAULT_CLIP, *, device: str = "cpu", batch_size: int 
         " [RANDOM WEIGHTS]" if path is None else "")
     return ClipBackbone(name, model, open_clip.get_tokenizer(model_name), image_size=size,
                         mean=tuple(pre.get("mean", OPENAI_CLIP_MEAN)), std=tuple(pre.get("std", OPENAI_CLIP_STD)),
-                        interpolation=str(pre.get("interpolation", "bicubic")), embed_dim=embed_dim,
+                        interpolation=str(pre.get("interpolation", "bicubic")),
+                        resize_mode=str(pre.get("resize_mode") or "shortest"), embed_dim=embed_dim,
                         frames_per_clip=frames_per_clip, pooling=pooling, device=device, batch_size=batch_size,
                         description=desc, weights_path=path)

@@ -1,7 +1,8 @@
 """S3D-G text-video model trained on HowTo100M with MIL-NCE (RoboCLIP's VLM), written for this project.
 
 Architecture (``antoine77340/S3D_HowTo100M`` ``s3dg.py``, facts only; no code copied):
-- Input [B, 3, T, H, W] in [0, 1] (T = 32 in training and RoboCLIP); a 3-D space-to-depth step turns
+- Input [B, 3, T, H, W] in [0, 1] (T = 32 in training and RoboCLIP; RoboCLIP's MetaWorld code feeds
+  0-255, ``pixels="raw"``); a 3-D space-to-depth step turns
   it into [B, 24, T/2, H/2, W/2]; ``conv1`` = Conv3d(24, 64, (2, 4, 4), padding (1, 2, 2)) whose
   output drops its first slice in T, H and W (TensorFlow 'SAME' emulation).
 - Every conv is bias-free, followed by BatchNorm3d and ReLU (``STConv3D``: ``conv1``/``bn1`` and, if
@@ -12,7 +13,8 @@ Architecture (``antoine77340/S3D_HowTo100M`` ``s3dg.py``, facts only; no code co
   maxpool_4a, mixed_4b..4f, maxpool_5a, mixed_5b/5c (inception blocks with gated branches), global
   mean, ``fc`` 1024 -> 512 (``video_embedding``).
 - Text: lower-cased words (``[\\w']+``) mapped through the word dictionary ``s3d_dict.npy`` (id =
-  index + 1, unknown words dropped, at most 16 kept, zero-padded; all zeros if none is known);
+  index + 1, unknown words dropped, at most 16 kept, zero-padded; all zeros if none is known; a dictionary
+  of any length is accepted and a kept word whose id falls off the table is refused by name);
   ``word_embd`` (66,250 x 300) -> ``fc1`` (2048) + ReLU -> max over the 16 positions -> ``fc2`` (512).
 - Similarity in the original: the raw dot product of the two 512-d embeddings. This backbone returns
   L2-normalised embeddings (cosine) by default, like every backbone; ``normalize=False`` gives raw ones.
@@ -33,8 +35,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from harness.backbones.base import TorchBackbone
-from harness.backbones.checkpoint import load_checked, read_state_dict
-from harness.backbones.preprocessing import s3d_preprocess
+from harness.backbones.checkpoint import WeightsFileError, load_checked, read_state_dict
+from harness.backbones.preprocessing import S3D_PIXELS, s3d_preprocess
 
 # (out_0a, out_1a, out_1b, out_2a, out_2b, out_3b) of each inception block.
 INCEPTION_BLOCKS: dict[str, tuple[int, int, int, int, int, int]] = {
@@ -212,18 +214,28 @@ class S3D(nn.Module):
 class S3DWordTokenizer:
     """Sentence -> word ids through the HowTo100M word dictionary (id = index + 1; 0 pads)."""
 
-    def __init__(self, words: Sequence[str], max_words: int = 16) -> None:
+    def __init__(self, words: Sequence[str], max_words: int = 16, num_embeddings: int | None = None) -> None:
         self.word_to_id = {str(w): i + 1 for i, w in enumerate(words)}
         self.max_words = max_words
+        self.num_embeddings = num_embeddings
+        """Rows of the word-embedding table; a prompt word whose id falls off it is refused (None: unchecked)."""
 
     @classmethod
-    def from_file(cls, path: str | Path, max_words: int = 16) -> S3DWordTokenizer:
+    def from_file(cls, path: str | Path, max_words: int = 16, num_embeddings: int | None = None) -> S3DWordTokenizer:
         """Read ``s3d_dict.npy`` (an array of strings; loaded without pickle)."""
         try:
             words = np.load(str(path), allow_pickle=False)
         except ValueError as e:
-            raise ValueError(f"{path}: the word dictionary must be a plain string array (no pickled objects)") from e
-        return cls([str(w) for w in words.tolist()], max_words)
+            why = ("it holds pickled objects; the dictionary must be a plain string array (no pickled objects)"
+                   if "pickle" in str(e) else f"not a .npy array ({e})")
+            raise WeightsFileError(str(path), why, "s3d-howto100m", kind="word dictionary") from None
+        except (OSError, EOFError) as e:
+            raise WeightsFileError(str(path), f"cannot be read ({e})", "s3d-howto100m",
+                                   kind="word dictionary") from None
+        if words.ndim != 1 or words.dtype.kind not in "US":
+            raise WeightsFileError(str(path), f"expected a 1-d array of words, got {words.dtype} {words.shape}",
+                                   "s3d-howto100m", kind="word dictionary")
+        return cls([str(w) for w in words.tolist()], max_words, num_embeddings)
 
     def __len__(self) -> int:
         return len(self.word_to_id)
@@ -237,7 +249,16 @@ class S3DWordTokenizer:
             sentences = [sentences]
         out = np.zeros((len(sentences), self.max_words), dtype=np.int64)
         for row, s in enumerate(sentences):
-            ids = [self.word_to_id[w] for w in self.words(s) if w in self.word_to_id][: self.max_words]
+            words = [w for w in self.words(s) if w in self.word_to_id][: self.max_words]
+            ids = [self.word_to_id[w] for w in words]
+            if self.num_embeddings is not None:
+                # the official code accepts any dictionary and fails only on a lookup past the table
+                for w, i in zip(words, ids, strict=True):
+                    if i >= self.num_embeddings:
+                        raise ValueError(
+                            f"prompt {s!r}: the word {w!r} has dictionary id {i}, past the word-embedding table's "
+                            f"{self.num_embeddings} rows (ids 0..{self.num_embeddings - 1}); the dictionary is "
+                            f"longer than the checkpoint's table, so rephrase the prompt without it")
             out[row, : len(ids)] = ids
         return out
 
@@ -252,7 +273,8 @@ def build_s3d(cfg: S3DConfig = S3DConfig(), device: str | torch.device | None = 
 
 def load_s3d_weights(model: S3D, path: str | Path) -> None:
     """Load ``s3d_howto100m.pth`` strictly (BatchNorm counters optional)."""
-    load_checked(model, read_state_dict(path), str(path), optional=OPTIONAL_KEYS)
+    load_checked(model, read_state_dict(path, "s3d-howto100m"), str(path), optional=OPTIONAL_KEYS,
+                 name="s3d-howto100m")
 
 
 class S3DBackbone(TorchBackbone):
@@ -260,15 +282,18 @@ class S3DBackbone(TorchBackbone):
 
     def __init__(self, model: S3D, tokenizer: S3DWordTokenizer, *, device: str | torch.device = "cpu",
                  batch_size: int = 32, frames_per_clip: int = 32, image_size: int = 224, normalize: bool = True,
-                 description: str = "", weights_path: Path | None = None) -> None:
+                 pixels: str = "unit", description: str = "", weights_path: Path | None = None) -> None:
         super().__init__(model, device=device, batch_size=batch_size)
         self.name, self.description, self.weights_path = "s3d-howto100m", description, weights_path
         self.frames_per_clip, self.image_size = frames_per_clip, image_size
         self.embed_dim = model.config.embed_dim
         self.tokenizer, self.normalize = tokenizer, normalize
+        if pixels not in S3D_PIXELS:
+            raise ValueError(f"S3D pixels {pixels!r} unknown; valid: {', '.join(S3D_PIXELS)}")
+        self.pixels = pixels
 
     def _video_batch(self, frames: torch.Tensor) -> torch.Tensor:
-        return self.model.encode_video(s3d_preprocess(frames, self.image_size))
+        return self.model.encode_video(s3d_preprocess(frames, self.image_size, self.pixels))
 
     def _text_batch(self, texts: list[str]) -> torch.Tensor:
         return self.model.encode_text(torch.from_numpy(self.tokenizer.tokenize(texts)).to(self.device))
@@ -297,13 +322,13 @@ class S3DBackbone(TorchBackbone):
         return torch.cat(out).numpy() if out else np.zeros((0, self.embed_dim), np.float32)
 
     def info(self) -> dict:
-        return {**super().info(), "normalize": self.normalize,
+        return {**super().info(), "normalize": self.normalize, "pixels": self.pixels,
                 "weights": str(self.weights_path) if self.weights_path else "random"}
 
 
 def make_s3d(*, device: str = "cpu", batch_size: int = 32, weights: str | None = None, task: object = None,
              dictionary: str | None = None, config: S3DConfig | None = None, random_weights: bool = False,
-             frames_per_clip: int = 32, image_size: int = 224, normalize: bool = True,
+             frames_per_clip: int = 32, image_size: int = 224, normalize: bool = True, pixels: str = "unit",
              words: Sequence[str] | None = None, download: bool = False) -> S3DBackbone:
     """Build ``s3d-howto100m``: weights and word dictionary resolved like every weight file.
 
@@ -315,16 +340,15 @@ def make_s3d(*, device: str = "cpu", batch_size: int = 32, weights: str | None =
     cfg = config or S3DConfig()
     path = None if random_weights else resolve_backbone_weights("s3d-howto100m", weights, download)
     if words is not None:
-        tokenizer = S3DWordTokenizer(words, cfg.max_words)
+        tokenizer = S3DWordTokenizer(words, cfg.max_words, cfg.num_embeddings)
     else:
         dict_path = resolve_backbone_weights("s3d-howto100m-dict", dictionary, download)
-        tokenizer = S3DWordTokenizer.from_file(dict_path, cfg.max_words)
-    if len(tokenizer) + 1 > cfg.num_embeddings:
-        raise ValueError(f"word dictionary has {len(tokenizer)} words but the embedding holds {cfg.num_embeddings} ids")
+        tokenizer = S3DWordTokenizer.from_file(dict_path, cfg.max_words, cfg.num_embeddings)
+    state = read_state_dict(path, "s3d-howto100m") if path is not None else None  # fails before the build
     model = build_s3d(cfg)
-    if path is not None:
-        load_s3d_weights(model, path)
+    if state is not None:
+        load_checked(model, state, str(path), optional=OPTIONAL_KEYS, name="s3d-howto100m")
     desc = f"S3D-G HowTo100M (MIL-NCE), {frames_per_clip} frames, {cfg.embed_dim}-d" + (
         " [RANDOM WEIGHTS]" if path is None else "")
     return S3DBackbone(model, tokenizer, device=device, batch_size=batch_size, frames_per_clip=frames_per_clip,
-                       image_size=image_size, normalize=normalize, description=desc, weights_path=path)
+                       image_size=image_size, normalize=normalize, pixels=pixels, description=desc, weights_path=path)

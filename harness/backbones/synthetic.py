@@ -6,6 +6,10 @@ and Gaussian noise from its own seeded generator:
 
     score = offset + scale * mean_t progress(states[t]) + bias[view] + noise * N(0, 1)
 
+``null=True`` replaces the progress term by a draw from U(0, 1) per segment, independent of the states (a
+null VLM that knows nothing, on the oracle's [0, 1] scale, with the same bias and noise): a method that
+gains from it has found task information somewhere other than the VLM.
+
 Its embeddings put that score on a circle: ``[s, sqrt(1 - s^2), 0, ...]`` with ``s = clip(score, -1, 1)``
 against the text embedding ``[1, 0, ...]``, so the cosine with the prompt is ``s`` and the cosine of two
 segments is ``cos(arccos s_i - arccos s_j)`` (close scores, similar segments). It lets every reward
@@ -16,6 +20,7 @@ known signal, including a known view bias.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -37,7 +42,7 @@ class SyntheticBackbone(VideoTextBackbone):
     def __init__(self, progress: Callable[[np.ndarray], np.ndarray], *, view_bias: Mapping[str, float] | None = None,
                  default_bias: float = 0.0, noise: float = 0.0, scale: float = 1.0, offset: float = 0.0, seed: int = 0,
                  embed_dim: int = 2, view_embedding: float = 0.0,
-                 views: Sequence[str] = ("az000", "az090", "az180", "az270")) -> None:
+                 views: Sequence[str] = ("az000", "az090", "az180", "az270"), null: bool = False) -> None:
         super().__init__()
         if embed_dim < 2:
             raise ValueError("the synthetic backbone needs embed_dim >= 2")
@@ -52,9 +57,10 @@ class SyntheticBackbone(VideoTextBackbone):
         self.view_embedding, self.views = float(view_embedding), tuple(views)
         if self.view_embedding and embed_dim < 2 + len(self.views):
             embed_dim = 2 + len(self.views)
-        self.seed, self.embed_dim = seed, embed_dim
+        self.seed, self.embed_dim, self.null = seed, embed_dim, bool(null)
         self.rng = np.random.default_rng(seed)
-        self.description = (f"{LABEL}: score = {self.offset:g} + {self.scale:g}*progress + bias[view] "
+        what = "U(0,1) [null: no task knowledge]" if self.null else "progress"
+        self.description = (f"{LABEL}: score = {self.offset:g} + {self.scale:g}*{what} + bias[view] "
                             f"+ {self.noise:g}*N(0,1); bias {self.view_bias or {}} (others {self.default_bias:g})")
 
     @property
@@ -70,6 +76,8 @@ class SyntheticBackbone(VideoTextBackbone):
         states = np.asarray(states, dtype=np.float64)
         if states.ndim != 3:
             raise ValueError(f"expected states[B, T, obs_dim], got shape {states.shape}")
+        if self.null:  # independent of the states, from the backbone's own (checkpointed) generator
+            return self.rng.uniform(0.0, 1.0, states.shape[0])
         p = np.asarray(self.progress(states), dtype=np.float64)
         if p.shape != states.shape[:2]:
             raise ValueError(f"progress function returned shape {p.shape}, expected {states.shape[:2]}")
@@ -114,10 +122,17 @@ class SyntheticBackbone(VideoTextBackbone):
     def encode_video(self, frames: np.ndarray) -> np.ndarray:
         raise TypeError(f"{LABEL} reads states, not frames: call encode_states(states, views)")
 
+    def state_dict(self) -> dict[str, Any]:
+        """The noise generator's state: a checkpoint keeps it, so a resumed run draws the noise it would have."""
+        return {"rng": self.rng.bit_generator.state}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.rng.bit_generator.state = state["rng"]
+
     def info(self) -> dict:
         return {**super().info(), "label": LABEL, "view_bias": self.view_bias, "default_bias": self.default_bias,
                 "noise": self.noise, "scale": self.scale, "offset": self.offset, "seed": self.seed,
-                "view_embedding": self.view_embedding}
+                "view_embedding": self.view_embedding, "null": self.null}
 
 
 def make_synthetic(*, device: str = "cpu", batch_size: int = 32, weights: str | None = None, task: object = None,

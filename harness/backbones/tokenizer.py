@@ -14,6 +14,8 @@ Facts implemented (from the CLIP tokenizer's public description):
   48,894 merges applied greedily by rank;
 - ids: 256 byte symbols, their 256 ``</w>`` forms, one per merge, then ``<|startoftext|>`` (49406)
   and ``<|endoftext|>`` (49407): 49,408 in all;
+- those two literal strings in a prompt are one id each, not BPE-split (open_clip names them
+  ``<start_of_text>``/``<end_of_text>``: ``special_tokens=OPEN_CLIP_SPECIALS``);
 - a sequence is ``[sot] + ids + [eot]``, truncated to the context (the last kept id becomes eot) and
   zero-padded; the text encoder pools at the eot position (the sequence's largest id).
 """
@@ -33,19 +35,19 @@ import numpy as np
 try:  # the `regex` module gives the exact Unicode classes of the CLIP pattern
     import regex as _re
 
-    _WORD_PATTERN = (
-        r"<\|startoftext\|>|<\|endoftext\|>|'s|'t|'re|'ve|'m|'ll|'d|[\p{L}]+|[\p{N}]|[^\s\p{L}\p{N}]+"
-    )
+    _WORD_PATTERN = r"'s|'t|'re|'ve|'m|'ll|'d|[\p{L}]+|[\p{N}]|[^\s\p{L}\p{N}]+"
 except ImportError:  # pragma: no cover - exercised only where regex is missing
     import re as _re
 
-    _WORD_PATTERN = r"<\|startoftext\|>|<\|endoftext\|>|'s|'t|'re|'ve|'m|'ll|'d|[^\W\d_]+|\d|(?:[^\s\w]|_)+"
+    _WORD_PATTERN = r"'s|'t|'re|'ve|'m|'ll|'d|[^\W\d_]+|\d|(?:[^\s\w]|_)+"
 
 BPE_FILENAME = "bpe_simple_vocab_16e6.txt.gz"
 N_MERGES = 49152 - 256 - 2
 """Merges used by CLIP: the file's lines 1..48894 (line 0 is a version header)."""
 VOCAB_SIZE = 49408
 SOT, EOT = "<|startoftext|>", "<|endoftext|>"
+OPEN_CLIP_SPECIALS = ("<start_of_text>", "<end_of_text>")
+"""open_clip's names for the same two ids (OpenAI CLIP's and InternVideo's are `SOT`, `EOT`)."""
 
 
 def find_bpe_vocab() -> Path | None:
@@ -92,7 +94,8 @@ def clean_text(text: str) -> str:
 class ClipBPETokenizer:
     """Byte-level BPE over CLIP's merges; ``tokenize`` pads/truncates to a fixed context (32 for ViCLIP)."""
 
-    def __init__(self, vocab_path: str | Path | None = None, context_length: int = 77) -> None:
+    def __init__(self, vocab_path: str | Path | None = None, context_length: int = 77,
+                 special_tokens: tuple[str, str] = (SOT, EOT)) -> None:
         path = Path(vocab_path) if vocab_path is not None else find_bpe_vocab()
         if path is None or not path.is_file():
             raise FileNotFoundError(
@@ -109,12 +112,14 @@ class ClipBPETokenizer:
         self.byte_encoder = bytes_to_unicode()
         self.byte_decoder = {v: k for k, v in self.byte_encoder.items()}
         symbols = list(self.byte_encoder.values())
-        vocab = symbols + [s + "</w>" for s in symbols] + ["".join(m) for m in merges] + [SOT, EOT]
+        self.special_tokens = tuple(special_tokens)
+        vocab = symbols + [s + "</w>" for s in symbols] + ["".join(m) for m in merges] + list(self.special_tokens)
         self.encoder = {tok: i for i, tok in enumerate(vocab)}
         self.decoder = dict(enumerate(vocab))
         self.ranks = {m: i for i, m in enumerate(merges)}
-        self.sot_id, self.eot_id = self.encoder[SOT], self.encoder[EOT]
-        self._pattern = _re.compile(_WORD_PATTERN, _re.IGNORECASE)
+        self.sot_id, self.eot_id = (self.encoder[t] for t in self.special_tokens)
+        specials = "|".join(_re.escape(t) for t in self.special_tokens)
+        self._pattern = _re.compile(f"{specials}|{_WORD_PATTERN}", _re.IGNORECASE)
         self._bpe = lru_cache(maxsize=65536)(self._bpe_uncached)
 
     @property
@@ -144,6 +149,9 @@ class ClipBPETokenizer:
         """BPE ids of a text, without start/end tokens."""
         ids: list[int] = []
         for word in self._pattern.findall(clean_text(text)):
+            if word in self.special_tokens:  # the official cache maps the literal special tokens to their ids
+                ids.append(self.encoder[word])
+                continue
             mapped = "".join(self.byte_encoder[b] for b in word.encode("utf-8"))
             ids.extend(self.encoder[p] for p in self._bpe(mapped))
         return ids

@@ -219,9 +219,9 @@ def build_viclip(cfg: ViCLIPConfig = VICLIP_L, device: str | torch.device | None
         return ViCLIP(cfg)
 
 
-def load_viclip_weights(model: ViCLIP, path: str | Path) -> None:
+def load_viclip_weights(model: ViCLIP, path: str | Path, name: str | None = None) -> None:
     """Load an official checkpoint (InternVideo ``.pth`` with a ``model`` key, or the -hf safetensors) strictly."""
-    load_checked(model, read_state_dict(path), str(path))
+    load_checked(model, read_state_dict(path, name), str(path), name=name)
 
 
 class ViCLIPBackbone(TorchBackbone):
@@ -264,9 +264,10 @@ def make_viclip(variant: str, *, device: str = "cpu", batch_size: int = 32, weig
         cfg = replace(cfg, **overrides)
     name = f"viclip-{variant}"
     path = None if random_weights else resolve_backbone_weights(name, weights, download)
+    state = read_state_dict(path, name) if path is not None else None  # a bad file fails before the build
     model = build_viclip(cfg)
-    if path is not None:
-        load_viclip_weights(model, path)
+    if state is not None:
+        load_checked(model, state, str(path), name=name)
     vocab = vocab_path
     if vocab is None:
         from harness.backbones.tokenizer import find_bpe_vocab

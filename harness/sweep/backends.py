@@ -29,14 +29,15 @@ from harness.sweep.workers import local_child, ray_task, worker_env
 BACKENDS = ("local", "ray")
 RAY_EXTRA = "ray[default]>=2.9"
 """The optional dependency of the Ray backend (``pip install 'mvr-harness[ray]'``)."""
-FINAL_STATES = ("complete", "failed", "interrupted", "conflict")
+FINAL_STATES = ("complete", "failed", "interrupted", "conflict", "locked")
 REPO_ROOT = Path(__file__).resolve().parents[2]
 """This checkout's root, put on the PYTHONPATH of Ray tasks."""
 
 
 @dataclass
 class Outcome:
-    """How a run of this sweep ended: complete, skipped (complete before), failed, interrupted or conflict."""
+    """How a run of this sweep ended: complete, skipped (complete before), failed, interrupted, conflict or locked
+    (another process was training it: not retried)."""
 
     state: str
     attempts: int = 0
@@ -170,6 +171,10 @@ def run_local(runs: Sequence[PlannedRun], store: StateStore, *, workers: int, cp
                     outcomes[run.id] = Outcome("complete", attempt, status=st.get("status"))
                     progress(run, "complete", _done_detail(run, st))
                     continue
+                if st.get("state") == "locked" and st.get("attempt") == attempt:
+                    outcomes[run.id] = Outcome("locked", attempt, st.get("error"))
+                    progress(run, "locked", st.get("error") or "")
+                    continue
                 error = st.get("error") if st.get("state") == "failed" else _exit_text(proc.exitcode)
                 store.update(run.id, state="failed", error=error, ended=time.time())
                 if attempt <= retries:
@@ -272,6 +277,10 @@ def run_ray(runs: Sequence[PlannedRun], store: StateStore, *, address: str, cpus
                     ray.get(ref)
                 except Exception as err:  # noqa: BLE001  (task error, worker crash, node loss)
                     st = store.read(run.id)
+                    if st.get("state") == "locked" and st.get("attempt") == attempt:
+                        outcomes[run.id] = Outcome("locked", attempt, st.get("error"))
+                        progress(run, "locked", st.get("error") or "")
+                        continue
                     error = st.get("error") if st.get("state") == "failed" and st.get("attempt") == attempt else None
                     error = error or str(err).strip().splitlines()[-1][:500]
                     store.update(run.id, state="failed", error=error, ended=time.time())

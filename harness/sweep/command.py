@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import sys
 import time
@@ -178,8 +179,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                              ("--retries", args.retries, 0)):
         if value is not None and value < low:
             raise SweepError(f"{name} must be >= {low}, got {value}")
-    if args.gpus_per_run < 0:
-        raise SweepError(f"--gpus-per-run must be >= 0, got {args.gpus_per_run}")
+    if not (math.isfinite(args.gpus_per_run) and args.gpus_per_run >= 0):
+        raise SweepError(f"--gpus-per-run must be a finite number >= 0, got {args.gpus_per_run}")
     if args.status and not _has_grid_options(args):
         store = StateStore.for_out(args.out or RunConfig().out)
         runs = _stored_runs(store)
@@ -217,6 +218,7 @@ def run_sweep(runs: Sequence[PlannedRun], spec: SweepSpec, store: StateStore, ar
     todo: list[PlannedRun] = []
     skipped = 0
     conflicts: list[tuple[PlannedRun, str]] = []
+    locked: list[tuple[PlannedRun, str]] = []
     for r in runs:
         s = observe(r, store)
         if s.state == "complete":
@@ -225,13 +227,17 @@ def run_sweep(runs: Sequence[PlannedRun], spec: SweepSpec, store: StateStore, ar
         elif s.state == "conflict":
             conflicts.append((r, s.error or ""))
             progress(r, "conflict", s.error or "")
+        elif s.state == "locked":  # another process trains it now: left alone, reported
+            locked.append((r, s.error or ""))
+            progress(r, "locked", s.error or "")
         else:
             todo.append(r)
     workers = args.workers or max(1, len(os.sched_getaffinity(0)) // args.cpus_per_run)
     n_local = max(1, min(workers, len(todo)))
     where = (f"local, {n_local} worker(s) x {args.cpus_per_run} core(s)" if args.backend == "local"
              else f"ray at {args.address}, {args.cpus_per_run} CPU + {args.gpus_per_run:g} GPU per run")
-    print(f"sweep: {len(runs)} runs in {spec.out}: {skipped} complete (skipped), {len(conflicts)} conflicting, "
+    busy = f", {len(locked)} trained by another process" if locked else ""
+    print(f"sweep: {len(runs)} runs in {spec.out}: {skipped} complete (skipped), {len(conflicts)} conflicting{busy}, "
           f"{len(todo)} to run ({where})", flush=True)
     t0 = time.time()
     outcomes: dict[str, Outcome] = {}
@@ -255,9 +261,15 @@ def run_sweep(runs: Sequence[PlannedRun], spec: SweepSpec, store: StateStore, ar
         print(f"\n{len(failed)} run(s) failed:")
         for r, err in failed:
             print(f"  {r.id} {r.name}: {err}\n    log: {store.log_path(r.id)}")
+    locked += [(r, outcomes[r.id].error or "") for r in todo if outcomes.get(r.id, Outcome("?")).state == "locked"]
+    if locked:
+        print(f"\n{len(locked)} run(s) were being trained by another process (left alone; rerun the sweep when "
+              "they end):")
+        for r, err in locked:
+            print(f"  {r.id} {r.name}: {err}")
     if interrupted:
         print("\ninterrupted: rerun the same command to resume (complete runs are skipped)", file=sys.stderr)
         return 130
     print(f"\nreport: harness report {spec.out}")
-    return 1 if failed else 0
+    return 1 if failed or locked else 0
 

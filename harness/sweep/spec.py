@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import json
-import tomllib
 import types
 import typing
 from collections.abc import Iterable, Sequence
@@ -28,7 +26,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, get_args, get_origin
 
-from core.config import ConfigError, flatten, load_config_file, parse_set_args, parse_value
+from core.config import ConfigError, flatten, load_config_file, parse_set_args, parse_value, read_table
 from experiments import GRIDS, PAPER_GRID, Block
 from harness.config import RunConfig, all_keys, resolve_config, section_owner
 
@@ -250,7 +248,7 @@ def _block_from_mapping(data: dict[str, Any], where: str) -> tuple[Block, dict[s
     if unknown:
         raise SweepError(f"{where}: unknown key(s) {', '.join(unknown)}; valid: {', '.join(SPEC_BLOCK_KEYS)}")
     seeds = data.get("seeds", (0,))
-    seeds = parse_seeds(seeds) if isinstance(seeds, str) else parse_seeds(",".join(map(str, seeds)))
+    seeds = parse_seeds(seeds) if isinstance(seeds, str | int) else parse_seeds(",".join(map(str, seeds)))
     axes: dict[str, tuple[Any, ...]] = {}
     if "agents" in data:
         axes["agent.name"] = tuple(_names(data["agents"]) or ())
@@ -276,16 +274,20 @@ def load_spec(path: str | Path) -> tuple[tuple[str, ...], list[Block], list[dict
     or ``[[block]]`` tables, each with those keys.
     """
     p = Path(path)
-    if not p.is_file():
-        raise SweepError(f"grid spec {str(p)!r} does not exist")
     try:
-        data = json.loads(p.read_text()) if p.suffix == ".json" else tomllib.loads(p.read_text())
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as err:
-        kind = "JSON" if p.suffix == ".json" else "TOML"
-        raise SweepError(f"grid spec {str(p)!r} is not valid {kind}: {err}") from None
+        data = read_table(p, "grid spec")
+    except ConfigError as err:
+        raise SweepError(str(err)) from None
     unknown = sorted(set(data) - set(SPEC_KEYS))
     if unknown:
         raise SweepError(f"grid spec {p}: unknown key(s) {', '.join(unknown)}; valid: {', '.join(SPEC_KEYS)}")
+    _check_spec_types(data, f"grid spec {p}")
+    if "block" in data:
+        if not isinstance(data["block"], list) or not all(isinstance(b, dict) for b in data["block"]):
+            raise SweepError(f"grid spec {p}: block must be a list of tables ([[block]] in TOML), "
+                             f"got {data['block']!r}")
+        for i, b in enumerate(data["block"]):
+            _check_spec_types(b, f"grid spec {p}, block {i + 1}")
     names = grid_names(data.get("grid"))
     shared = {k: data[k] for k in ("budget", "steps", "out") if k in data}
     shared.update(flatten(data.get("set", {})))
@@ -314,6 +316,32 @@ def load_spec(path: str | Path) -> tuple[tuple[str, ...], list[Block], list[dict
     if global_axes:
         blocks = [replace(b, axes=tuple({**dict(b.axes), **global_axes}.items())) for b in blocks]
     return names, blocks, sets, shared, config_file
+
+
+SPEC_NAME_KEYS = ("grid", "suites", "tasks", "methods", "variants", "agents", "backbones")
+"""Spec keys that hold names: a comma-separated string or a list of strings."""
+
+
+def _check_spec_types(data: dict[str, Any], where: str) -> None:
+    """Each key of a spec table holds the kind of value it takes (names, seeds, tables of keys, paths)."""
+
+    def fail(key: str, expected: str) -> None:
+        raise SweepError(f"{where}: {key} must be {expected}, got {data[key]!r}")
+
+    for key in SPEC_NAME_KEYS:
+        v = data.get(key)
+        if key in data and not (isinstance(v, str) or (isinstance(v, list) and all(isinstance(x, str) for x in v))):
+            fail(key, "a name or a list of names")
+    v = data.get("seeds")
+    if "seeds" in data and not (isinstance(v, str) or (isinstance(v, int) and not isinstance(v, bool)) or (
+            isinstance(v, list) and all(isinstance(x, int) and not isinstance(x, bool) for x in v))):
+        fail("seeds", 'seeds like "0-4" or a list of integers')
+    for key in ("set", "values"):
+        if key in data and not isinstance(data[key], dict):
+            fail(key, "a table of config keys")
+    for key in ("out", "config"):
+        if key in data and not isinstance(data[key], str):
+            fail(key, "a path")
 
 
 def _suites_of(task_names: Sequence[str]) -> tuple[str, ...]:
@@ -389,7 +417,7 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
         config_file = config_file or file_config
     for n in names:
         blocks += GRIDS[n].blocks
-        block_sets += [{} for _ in GRIDS[n].blocks]
+        block_sets += [dict(b.sets) for b in GRIDS[n].blocks]
     axes: dict[str, tuple[Any, ...]] = {}  # axis flags: several values sweep, one value overrides (or filters)
     if args.agents is not None:
         axes["agent.name"] = _names(args.agents) or ()

@@ -21,16 +21,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from harness.runs import RunDir, RunDirError, atomic_write_json, latest_checkpoint, read_json
+from harness.runs import RunDir, RunDirError, atomic_write_json, latest_checkpoint, lock_holder, read_json
 from harness.sweep.expand import PlannedRun
 from harness.sweep.spec import SweepSpec
 
 SWEEP_DIR = ".sweep"
-"""Folder under ``--out`` with the sweep's manifests, per-run state files, logs and locks."""
+"""Folder under ``--out`` with the sweep's manifests, per-run state files and logs."""
 
 
 class StateStore:
-    """The ``<out>/.sweep`` folder: one atomic JSON state file and one log per run id, manifests and locks."""
+    """The ``<out>/.sweep`` folder: one atomic JSON state file and one log per run id, and manifests."""
 
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root).absolute()
@@ -44,9 +44,6 @@ class StateStore:
 
     def log_path(self, run_id_: str) -> Path:
         return self.root / "logs" / f"{run_id_}.log"
-
-    def lock_path(self, path: Path) -> Path:
-        return self.root / "locks" / (hashlib.sha1(str(Path(path).absolute()).encode()).hexdigest()[:16] + ".lock")
 
     def read(self, run_id_: str) -> dict[str, Any]:
         p = self.state_path(run_id_)
@@ -95,7 +92,8 @@ class RunStatus:
     """What a run looks like now, from its run directory and its state file."""
 
     state: str
-    """complete, running, queued, partial (resumable checkpoint), pending, failed, interrupted or conflict."""
+    """complete, running, queued, partial (resumable checkpoint), pending, failed, interrupted, conflict or locked
+    (trained by a process outside this sweep's record: a ``harness run``, another sweep)."""
     steps: int | None = None
     total: int | None = None
     final: float | None = None
@@ -109,7 +107,7 @@ def _progress_steps(rd: RunDir) -> int | None:
     if ckpt is not None:
         with contextlib.suppress(RunDirError, OSError, KeyError, TypeError, ValueError):
             return int(read_json(ckpt / "state.json")["step"])
-    with contextlib.suppress(OSError, ValueError, KeyError):
+    with contextlib.suppress(RunDirError, OSError, ValueError, KeyError):
         rows = rd.read_eval()
         if rows:
             return int(rows[-1]["step"])
@@ -139,6 +137,11 @@ def observe(run: PlannedRun, store: StateStore) -> RunStatus:
     steps = _progress_steps(rd)
     state = st.get("state")
     where = f"{st.get('host', '')}:{st.get('pid', '')}" if st.get("pid") else ""
+    holder = lock_holder(rd.path)
+    if holder is not None and not (state == "running" and holder.startswith(f"pid {st.get('pid')} ")):
+        return RunStatus("locked", steps, total, None, None, f"{rd.path} is being trained by {holder}", holder)
+    if state == "locked":  # the process that held it has ended: what the directory says
+        state = None
     if state in ("running", "queued"):
         local = st.get("host") in (None, this_host())
         pid = st.get("pid") if state == "running" else st.get("driver_pid")

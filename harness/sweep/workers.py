@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from harness.config import from_dict
-from harness.runs import RunDirError, run_dir
+from harness.runs import RunLocked, run_dir, run_lock
 from harness.sweep.store import StateStore, this_host
 
 
@@ -62,32 +62,13 @@ def _redirect_output(path: Path) -> Iterator[None]:
                 os.close(fd)
 
 
-@contextlib.contextmanager
-def _run_lock(store: StateStore, path: Path) -> Iterator[None]:
-    """An exclusive lock per run directory, so two sweeps (or a stray worker) never train one run at once."""
-    import fcntl
-
-    lock = store.lock_path(path)
-    lock.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o666)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise RunDirError(f"{path} is being trained by another process right now (lock {lock})") from None
-        except OSError:  # a filesystem without locks (some network mounts): go on unlocked
-            pass
-        yield
-    finally:
-        os.close(fd)
-
-
 def execute_run(payload: dict[str, Any]) -> dict[str, Any]:
     """Train one planned run (the body of a local worker and of a Ray task) and record its state.
 
     ``payload``: ``id``, ``config`` (`to_dict` of the RunConfig, ``out`` absolute), ``state_root``,
     ``attempt``, ``cores``. Output goes to the run's log; the state file says running, then complete
-    (with steps, final metrics and wall time) or failed (with the error).
+    (with steps, final metrics and wall time) or failed (with the error); locked (RunLocked raised) when another
+    process trains the run directory.
     """
     store = StateStore(payload["state_root"])
     rid = payload["id"]
@@ -97,13 +78,18 @@ def execute_run(payload: dict[str, Any]) -> dict[str, Any]:
     with _redirect_output(log_path):
         print(f"=== {time.strftime('%Y-%m-%d %H:%M:%S')} run {rid} attempt {payload.get('attempt', 1)} "
               f"on {this_host()} pid {os.getpid()} cores {payload.get('cores')}", flush=True)
-        store.update(rid, state="running", host=this_host(), pid=os.getpid(), cores=payload.get("cores"),
-                     attempt=payload.get("attempt", 1), started=t0, ended=None, error=None, log=str(log_path))
         try:
             from harness.training import train
 
-            with _run_lock(store, run_dir(cfg)):
+            with run_lock(run_dir(cfg)):  # before "running" is recorded: a run another process trains is left alone
+                store.update(rid, state="running", host=this_host(), pid=os.getpid(), cores=payload.get("cores"),
+                             attempt=payload.get("attempt", 1), started=t0, ended=None, error=None,
+                             log=str(log_path))
                 result = train(cfg, log=lambda *a: print(*a, flush=True))
+        except RunLocked as err:
+            print(f"[locked] {err}", flush=True)
+            store.update(rid, state="locked", error=str(err), attempt=payload.get("attempt", 1), ended=time.time())
+            raise
         except KeyboardInterrupt:
             store.update(rid, state="interrupted", ended=time.time(), wall_s=round(time.time() - t0, 1))
             raise
@@ -142,6 +128,8 @@ def local_child(payload: dict[str, Any]) -> None:
         os.sched_setaffinity(0, payload["cores"])
     try:
         execute_run(payload)
+    except RunLocked:
+        sys.exit(3)  # recorded as locked: not a failure to retry
     except KeyboardInterrupt:
         sys.exit(130)
     except BaseException:  # noqa: BLE001  (recorded in the state file and the log by execute_run)

@@ -5,7 +5,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
-from core.config import ConfigError, in_range, positive
+from core.config import (
+    MAX_BATCH,
+    MAX_SIZE,
+    MAX_WIDTH,
+    ConfigError,
+    at_most,
+    in_range,
+    layer_widths,
+    non_negative,
+    positive,
+)
 from methods.common import StateModelFit
 
 
@@ -70,3 +80,9 @@ class FurlConfig(StateModelFit):
             raise ConfigError(f"furl.relay_segments must be positive step counts, got {self.relay_segments}")
         if not self.relay_net_arch or any(w <= 0 for w in self.relay_net_arch):
             raise ConfigError(f"furl.relay_net_arch must be positive layer widths, got {self.relay_net_arch}")
+        layer_widths(self, "relay_net_arch")
+        non_negative(self, "rho", "l2_margin", "relay_noise")
+        in_range(self, "margin", 0.0, 2.0)
+        at_most(self, MAX_WIDTH, "proj_hidden", "proj_dim")
+        at_most(self, MAX_BATCH, "proj_batch_size")
+        at_most(self, MAX_SIZE, "embed_buffer_size")

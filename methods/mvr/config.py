@@ -5,7 +5,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from core.config import ConfigError, device_name, in_range, positive
+from core.config import (
+    MAX_BATCH,
+    MAX_SIZE,
+    MAX_WIDTH,
+    ConfigError,
+    at_most,
+    device_name,
+    in_range,
+    non_negative,
+    positive,
+    positive_number,
+)
+from methods.base import check_frame_align
 
 
 @dataclass(frozen=True)
@@ -22,6 +34,8 @@ class MvrConfig:
     """T_video: steps per video segment."""
     segment_stride: int = 64
     """Steps between segment starts (64: non-overlapping)."""
+    frame_align: str = "start"
+    """Frames of a segment: start (steps 0, 8, ..., 56 of 64, as MVR's code), middle (3, 11, ..., 59) or center."""
     update_every: int = 100_000
     """T_update: environment steps between refits of f (the buffer is relabeled after each)."""
     dataset_size: int = 20_000
@@ -63,6 +77,7 @@ class MvrConfig:
 
     def validate(self) -> None:
         device_name(self)
+        check_frame_align(self)
         if self.segments_per_batch == 1 or self.segments_per_batch < 0:
             raise ConfigError(f"mvr.segments_per_batch must be 0 (independent pairs) or >= 2, "
                               f"got {self.segments_per_batch}")
@@ -72,3 +87,15 @@ class MvrConfig:
         in_range(self, "val_fraction", 0.0, 0.5)
         if self.min_segments < 4:
             raise ConfigError(f"mvr.min_segments must be >= 4 (pairs and a validation split), got {self.min_segments}")
+        in_range(self, "lr", 0.0, 1.0, low_open=True)
+        non_negative(self, "weight", "weight_decay", "states_per_segment")
+        positive_number(self, "score_scale")
+        at_most(self, MAX_SIZE, "dataset_size")
+        at_most(self, MAX_WIDTH, "hidden", "embed_dim")
+        at_most(self, MAX_BATCH, "batch_pairs", "segments_per_batch", "table_points")
+        if self.table_points < 2:
+            raise ConfigError(f"mvr.table_points must be >= 2 (a grid over [-1, 1]), got {self.table_points}")
+        for name in ("reference_k", "min_segments"):
+            if getattr(self, name) > self.dataset_size:
+                raise ConfigError(f"mvr.{name} ({getattr(self, name)}) must be <= mvr.dataset_size "
+                                  f"({self.dataset_size}): D never holds more segments")

@@ -21,7 +21,7 @@ from methods.mvr.trainer import FitSettings, fit
 AZIMUTHS = (0, 90, 180, 270)
 MVR_VARIANTS = (
     "no-reg", "no-reference", "direct", "clip", "views-1", "views-2", "views-3", "views-4",
-    *(f"view-{a}" for a in AZIMUTHS), "all-view", "attention", "vlm-only", "sparse", "hand-camera",
+    *(f"view-{a}" for a in AZIMUTHS), "all-view", "attention", "vlm-only", "sparse", "hand-camera", "no-reg-sparse",
 )
 DEFAULT_BACKBONE = "viclip-l"
 CLIP_BACKBONE = "clip:ViT-H-14/laion2b_s32b_b79k"
@@ -56,6 +56,7 @@ def variant_spec(variant: str | None) -> VariantSpec:
         return replace(v, fixed_view=f"az{int(variant.split('-')[1]):03d}")
     return {
         "no-reg": replace(v, use_reg=False),
+        "no-reg-sparse": replace(v, use_reg=False),  # and the sparse task reward (RewardMethod.sparse_task_reward)
         "no-reference": replace(v, reference=False),
         "direct": replace(v, objective="direct", use_reg=False),
         "clip": replace(v, backbone=CLIP_BACKBONE),
@@ -76,6 +77,7 @@ class MVR(RewardMethod):
         super().__init__(cfg, task)
         m = self.config
         self.segment_length, self.segment_stride = m.segment_length, m.segment_stride
+        self.frame_align = m.frame_align
         self.spec = variant_spec(cfg.variant)
         self.weight = m.weight
         self.task_reward_scale = self.spec.task_reward_scale

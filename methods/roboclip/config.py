@@ -5,8 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from core.config import ConfigError, positive
+from core.config import MAX_BATCH, ConfigError, at_most, in_range, layer_widths, non_negative, positive
+from methods.base import check_frame_align
 from methods.common import StateModelFit
+
+ROBOCLIP_PIXELS = ("auto", "unit", "raw")
 
 
 @dataclass(frozen=True)
@@ -21,6 +24,11 @@ class RoboclipConfig(StateModelFit):
     """Multiplier of r_task (1: task reward added, as the MVR paper ran both variants; 0: the repository's)."""
     view: str = ""
     """Camera view to film (empty: the task's single view, cam_default for humanoid, corner2 for CW10)."""
+    pixels: str = "auto"
+    """S3D's input range: auto (original on MetaWorld: raw 0-255, as RoboCLIP's metaworld_envs.py; else unit), unit
+    ([0, 1], S3D's README and RoboCLIP's kitchen wrapper) or raw (0-255); S3D backbones only."""
+    frame_align: str = "start"
+    """Frames of the episode clip: start of each bin (the repository keeps every 4th frame from 0), middle or center."""
     render_every: int = 1
     """Film one of every this many episodes (1: all, exact rewards); others get the state model's prediction."""
     model_stride: int = 8
@@ -42,8 +50,16 @@ class RoboclipConfig(StateModelFit):
 
     def validate(self) -> None:
         self.validate_fit("min_episodes")
+        check_frame_align(self)
         positive(self, "render_every", "model_stride", "ppo_n_steps", "ppo_n_epochs")
+        if self.pixels not in ROBOCLIP_PIXELS:
+            raise ConfigError(f"roboclip.pixels must be one of {', '.join(ROBOCLIP_PIXELS)}, got {self.pixels!r}")
         if self.ppo_batch_size < 0:
             raise ConfigError(f"roboclip.ppo_batch_size must be >= 0 (0: n_steps * n_envs), got {self.ppo_batch_size}")
         if not self.ppo_net_arch or any(w <= 0 for w in self.ppo_net_arch):
             raise ConfigError(f"roboclip.ppo_net_arch must be positive layer widths, got {self.ppo_net_arch}")
+        layer_widths(self, "ppo_net_arch", "64,64")
+        non_negative(self, "weight", "task_reward_scale", "ppo_ent_coef")
+        in_range(self, "ppo_learning_rate", 0.0, 1.0, low_open=True)
+        at_most(self, MAX_BATCH, "ppo_n_steps", "ppo_batch_size")
+        at_most(self, 1_000, "ppo_n_epochs")

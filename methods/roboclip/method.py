@@ -11,7 +11,9 @@ added there (once) on top of ``task_reward_scale * r_task`` and kept through rel
   a model's guess. ``render_every = k > 1`` films 1 of k episodes; the others get the prediction of a
   state model fitted (MSE) to the filmed episodes' similarities, refitted every ``update_every`` steps.
 - ``original`` (the RoboCLIP repository, as far as the facts allow): S3D HowTo100M, 32 frames, the raw
-  dot product of the video and text embeddings, SB3 PPO with the repository's settings (n_steps 128,
+  dot product of the video and text embeddings, raw 0-255 pixels on MetaWorld (the repository's
+  ``metaworld_envs.py``; [0, 1] elsewhere, as its kitchen wrapper; ``roboclip.pixels``), SB3 PPO with
+  the repository's settings (n_steps 128,
   one minibatch of n_steps x n_envs, 1 epoch, entropy coefficient 0.5, otherwise SB3 defaults).
   Deviations: frames are rendered at ``render.width x height`` from the run's single view and 32 are
   taken uniformly across the whole episode (the repository centre-crops 250 x 250 from a 480 x 640
@@ -59,6 +61,20 @@ def roboclip_agent(variant: str | None, section: Any, n_envs: int) -> AgentSpec 
     return AgentSpec("ppo", options, rollout_transitions=r.ppo_n_steps * n_envs)
 
 
+def roboclip_backbone_options(original: bool, backbone: str, pixels: str, task: Any) -> dict[str, Any]:
+    """S3D options: the repository's raw dot product (original) and input range (``roboclip.pixels``)."""
+    if backbone != ORIGINAL_BACKBONE:
+        if pixels != "auto":
+            raise ValueError(f"roboclip.pixels={pixels!r} applies to the {ORIGINAL_BACKBONE} backbone only, "
+                             f"not {backbone!r}; leave it 'auto'")
+        return {}
+    options: dict[str, Any] = {"normalize": False} if original else {}
+    if pixels == "auto":  # RoboCLIP's metaworld_envs.py has the /255 commented out; its kitchen wrapper keeps it
+        pixels = "raw" if original and getattr(task, "domain", "") == "metaworld" else "unit"
+    options["pixels"] = pixels
+    return options
+
+
 class RoboClip(RewardMethod):
     """End-of-episode video-text similarity added to the final transition's reward."""
 
@@ -74,13 +90,13 @@ class RoboClip(RewardMethod):
             raise ValueError(f"unknown RoboCLIP variant {variant!r}; valid: {', '.join(ROBOCLIP_VARIANTS)}")
         self.original = variant == "original"
         self.backbone = cfg.vlm.backbone or (ORIGINAL_BACKBONE if self.original else ADAPTED_BACKBONE)
-        # the repository scores with the unnormalised dot product of S3D's embeddings
-        self.backbone_options = {"normalize": False} if self.original and self.backbone == ORIGINAL_BACKBONE else {}
+        self.backbone_options = roboclip_backbone_options(self.original, self.backbone, r.pixels, task)
         self.weight = 0.0  # no per-step VLM reward
         self.bonus_weight = r.weight
         self.task_reward_scale = r.task_reward_scale
         self.shapes_reward = r.task_reward_scale != 1.0  # only to scale r_task; reward() is zero
         self.view = single_view(task, r.view)
+        self.frame_align = r.frame_align
         self.rng = np.random.default_rng([cfg.seed, 0x52434C])
         torch.manual_seed(cfg.seed)
         self.model = StateModel(task.obs_dim, r.hidden, 1)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from core.config import in_range, positive
+from core.config import in_range, non_negative, positive
 from methods.common import StateModelFit
 
 
@@ -36,3 +36,4 @@ class VlmRmConfig(StateModelFit):
         self.validate_fit("min_frames")
         positive(self, "render_every", "frame_stride")
         in_range(self, "alpha", 0.0, 1.0)
+        non_negative(self, "weight")

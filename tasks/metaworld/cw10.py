@@ -5,10 +5,9 @@ from __future__ import annotations
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
-import numpy as np
-
 from core.rendering import CameraRig, CameraSpec, azimuth_views
 from tasks.base import TaskSpec
+from tasks.metaworld.progress import task_progress
 
 # Appendix table "Text instructions for MetaWorld robot tasks", in CW10 order.
 CW10_PROMPTS: dict[str, str] = {
@@ -74,13 +73,6 @@ def make_cw10_env(task: str, seed: int, render: bool = False) -> Any:
     return env
 
 
-def reach_progress(obs: np.ndarray) -> np.ndarray:
-    """A crude ground-truth progress for the synthetic backbone: closeness of the gripper to the object."""
-    obs = np.asarray(obs)
-    dist = np.linalg.norm(obs[..., 0:3] - obs[..., 4:7], axis=-1)
-    return 1.0 - np.tanh(dist / 0.3)
-
-
 SUITE = "cw10"
 
 
@@ -107,7 +99,7 @@ def suite_specs() -> tuple[str, list[TaskSpec]]:
                 max_return=None,
                 description=f"MetaWorld {name}-v3: {prompt}",
                 env_version=env_version,
-                progress=reach_progress,
+                progress=task_progress(name),
                 extra={"env_id": f"{name}-v3"},
                 domain="metaworld",
                 order=order,
