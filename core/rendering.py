@@ -69,7 +69,8 @@ class CameraRig:
     default_views: tuple[str, ...] = ()
     """The views MVR draws from (the four azimuths); empty means all views."""
     extra: dict[str, str] = field(default_factory=dict)
-    """Role -> view name, e.g. ``{"hand": "gripperPOV"}`` for the hand-camera ablation."""
+    """Role -> view name, e.g. ``{"hand": "gripperPOV"}`` for the hand-camera ablation, ``{"obs": "corner2"}`` for
+    pixel observations."""
 
     def names(self) -> list[str]:
         return [v.name for v in self.views]
@@ -82,6 +83,10 @@ class CameraRig:
 
     def mvr_views(self) -> list[str]:
         return list(self.default_views) or self.names()
+
+    def observation_view(self) -> str:
+        """The default view of pixel observations: the ``obs`` role, else the first view."""
+        return self.extra.get("obs") or self.names()[0]
 
 
 def azimuth_views(

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 __all__ = ["ABLATION_TASKS", "CW10_SEEDS", "GRIDS", "HUMANOID_SEEDS", "HUMANOID_TABLE1_TASKS", "MAIN_METHODS",
-           "ORACLE_TASKS", "PAPER_GRID", "Block", "Grid"]
+           "ORACLE_TASKS", "PAPER_GRID", "PIXEL_OBS", "Block", "Grid"]
 
 
 @dataclass(frozen=True)
@@ -85,6 +85,17 @@ def _oracle(method: str, variant: str, axes: tuple[tuple[str, tuple[Any, ...]], 
                  seeds=ORACLE_SEEDS, sets=sets)
 
 
+PIXEL_OBS = "r3m-50:corner2"
+"""The pixel study's observation (``obs.visual``): R3M ResNet-50 features of the ``corner2`` view appended to the
+state. The paper names "R3M-ViT", of which no checkpoint is released (R3M's loader offers ResNet-18/34/50 only),
+nor the view; ResNet-50 is R3M's main model and corner2 the usual pixel-MetaWorld camera."""
+
+
+def _pixels() -> Block:
+    return Block(suites=("cw10",), methods=("task-only", "mvr"), axes=(("obs.visual", (PIXEL_OBS,)),),
+                 seeds=CW10_SEEDS)
+
+
 GRIDS: dict[str, Grid] = {g.name: g for g in (
     Grid("main", "Tables 1-2: MVR, TQC (task-only), VLM-RM, RoboCLIP on 9 humanoid (3 seeds) and 10 CW10 tasks "
          "(5 seeds)", _main_blocks(MAIN_METHODS), "Table 1 (Performance), Table 2 (tab:metaworld_results)"),
@@ -118,6 +129,9 @@ GRIDS: dict[str, Grid] = {g.name: g for g in (
     Grid("occlusion-pole", "TQC (task-only) and MVR on the occlusion-heavy humanoid Pole task (3 seeds)",
          (Block(suites=("humanoid",), tasks=("pole",), methods=("task-only", "mvr"), seeds=HUMANOID_SEEDS),),
          "tab:occlusion_pole"),
+    Grid("pixels", "CW10 with pixel-conditioned agents: TQC (vision) and MVR (vision), the state plus R3M features "
+         "of one rendered view (obs.visual=r3m-50:corner2), 5 seeds; MVR's reward reads the state part only",
+         (_pixels(),), "tab:metaworld_pixel_followup"),
     Grid("oracle", "CW10 sparse reward through the whole pipeline with a known signal: TQC-Sparse, MVR-Sparse with "
          "the synthetic oracle and with a null VLM, MVR-no-reg-Sparse with the oracle (view bias 0.3 on az000, "
          "noise 0.05), window-close and handle-press-side, 3 seeds",

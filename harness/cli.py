@@ -18,7 +18,7 @@ from harness.backbones.weights import MissingWeightsError, one_line
 from harness.config import all_keys, resolve_config
 from harness.runs import RunDirError
 
-LIST_KINDS = ("suites", "tasks", "methods", "variants", "agents", "backbones")
+LIST_KINDS = ("suites", "tasks", "methods", "variants", "agents", "backbones", "encoders")
 
 EPILOG = """examples:
   harness list tasks --suite cw10
@@ -65,7 +65,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
-    ls = sub.add_parser("list", help="list suites, tasks, methods, variants, agents or backbones")
+    ls = sub.add_parser("list", help="list suites, tasks, methods, variants, agents, backbones or encoders")
     ls.add_argument("kind", nargs="?", default="tasks", choices=LIST_KINDS, help="what to list (default: tasks)")
     ls.add_argument("--suite", help="only the tasks of this suite")
 
@@ -192,6 +192,11 @@ def cmd_list(args: argparse.Namespace) -> int:
         except ImportError:
             raise CliError("no backbones are installed in this version of the harness") from None
         rows = [(e.name, e.description) for e in BACKBONES.entries()]
+    elif args.kind == "encoders":
+        from harness.encoders import CLIP_PATTERN, ENCODERS
+
+        rows = [(e.name, e.description) for e in ENCODERS.entries()]
+        rows.append((CLIP_PATTERN, "open_clip image tower of any CLIP backbone, normalised (obs.visual=clip:...)"))
     width = max((len(r[0]) for r in rows), default=0)
     for name, desc in rows:
         print(f"{name:<{width}}  {desc}")

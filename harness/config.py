@@ -37,7 +37,7 @@ from core.registry import UnknownNameError
 from methods import METHODS, MethodInfo
 
 __all__ = ["BUDGETS", "MAX_SEED", "MAX_STEPS", "SMOKE_PRESET", "AgentConfig", "CheckpointConfig", "ConfigError",
-           "EnvConfig", "EvalConfig", "LogConfig", "RenderConfig", "RunConfig", "VlmConfig", "all_keys",
+           "EnvConfig", "EvalConfig", "LogConfig", "ObsConfig", "RenderConfig", "RunConfig", "VlmConfig", "all_keys",
            "apply_overrides", "check_devices", "config_class", "default_config", "from_dict", "parse_view_bias",
            "resolve_config", "to_dict"]
 
@@ -274,6 +274,74 @@ def check_backbone(name: str) -> None:
 
 
 @dataclass(frozen=True)
+class ObsConfig:
+    """What the agent observes: the task's state vector, optionally with a frozen image embedding appended."""
+
+    SECTION: ClassVar[str] = "obs"
+
+    visual: str = ""
+    """``<encoder>[:view]``: render the view (default: the rig's ``obs`` view, CW10 ``corner2``) every env step
+    and append the encoder's embedding to the state (``harness list encoders``: test, r3m-18/34/50,
+    clip:<model>/<tag>); empty: state only. Reward models keep seeing the state part only."""
+    weights: str | None = None
+    """Explicit weights file of the encoder; else its environment variable, then the cache."""
+    device: str = "auto"
+    """Torch device of the encoder: ``auto`` (cuda if available), ``cpu``, ``cuda`` or ``cuda:N``."""
+    width: int = 224
+    """Rendered frame width in pixels (R3M's input is 224; other sizes are resized by the encoder)."""
+    height: int = 224
+    """Rendered frame height in pixels."""
+
+    def validate(self) -> None:
+        positive(self, "width", "height")
+        at_most(self, 4096, "width", "height")
+        device_name(self)
+        if self.visual:
+            parse_visual(self.visual)
+
+    @property
+    def encoder(self) -> str:
+        """The encoder part of ``visual`` ('' when off)."""
+        return parse_visual(self.visual)[0] if self.visual else ""
+
+    @property
+    def view(self) -> str | None:
+        """The view part of ``visual`` (None: the task rig's default observation view)."""
+        return parse_visual(self.visual)[1] if self.visual else None
+
+
+def parse_visual(text: str) -> tuple[str, str | None]:
+    """``obs.visual`` -> (encoder, view or None), the encoder checked against the registry; else a ConfigError."""
+    from harness.encoders import encoder_factory, split_visual
+
+    encoder, view = split_visual(text.strip())
+    if view is not None and not view.strip():
+        raise ConfigError(f"obs.visual={text!r}: empty view after ':'; write <encoder>[:view], e.g. r3m-50:corner2")
+    try:
+        encoder_factory(encoder)
+    except (UnknownNameError, ValueError) as err:
+        raise ConfigError(f"obs.visual={text!r}: {err}") from None
+    return encoder, view
+
+
+def check_visual_view(cfg: RunConfig) -> None:
+    """``obs.visual``'s view exists in the run's task rig (skipped when the task itself is unknown: that fails
+    elsewhere, naming the tasks); else a ConfigError listing the rig's views."""
+    view = cfg.obs.view
+    if view is None:
+        return
+    from tasks import get_task
+
+    try:
+        rig = get_task(cfg.suite, cfg.task).camera_rig
+    except (UnknownNameError, KeyError):
+        return
+    if view not in rig.names():
+        raise ConfigError(f"obs.visual={cfg.obs.visual!r}: unknown view {view!r} for {cfg.suite}/{cfg.task}; "
+                          f"this rig has: {', '.join(rig.names())}")
+
+
+@dataclass(frozen=True)
 class LogConfig:
     """Console and TensorBoard output."""
 
@@ -320,6 +388,8 @@ class RunConfig:
     """Rendering for VLM methods."""
     vlm: VlmConfig = field(default_factory=VlmConfig)
     """VLM backbone."""
+    obs: ObsConfig = field(default_factory=ObsConfig)
+    """The agent's observation (state, or state + frozen image embedding)."""
     log: LogConfig = field(default_factory=LogConfig)
     """Logging."""
 
@@ -365,6 +435,7 @@ class RunConfig:
             if value is not None and ("/" in value or not value):
                 raise ConfigError(f"{name} must be a non-empty name without '/', got {value!r}")
         info.check_variant(self.variant)
+        check_visual_view(self)
         writable_dir("out", self.out)  # last: a run directory goes there
 
 

@@ -7,16 +7,22 @@ each evaluation, so every evaluation of a run sees the same goals and resets.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from harness.envs import TrackedEnv
 
+if TYPE_CHECKING:
+    from harness.observations import VisualEnv
 
-def evaluate(agent: Any, env: TrackedEnv, episodes: int, initial: dict[str, Any], deterministic: bool = True,
-             method: Any = None) -> dict[str, float]:
-    """Run ``episodes`` episodes from the snapshot ``initial``; return the eval.csv row (without step)."""
+
+def evaluate(agent: Any, env: TrackedEnv | VisualEnv, episodes: int, initial: dict[str, Any],
+             deterministic: bool = True, method: Any = None, state_dim: int | None = None) -> dict[str, float]:
+    """Run ``episodes`` episodes from the snapshot ``initial``; return the eval.csv row (without step).
+
+    ``state_dim``: the state part of an observation the method's r_VLM reads (visual observations); None: all.
+    """
     env.restore(initial)
     returns, successes, lengths, r_vlm = [], [], [], []
     for _ in range(episodes):
@@ -25,7 +31,7 @@ def evaluate(agent: Any, env: TrackedEnv, episodes: int, initial: dict[str, Any]
         states = []
         while not done:
             action, _ = agent.predict(np.asarray(obs)[None], deterministic=deterministic)
-            states.append(np.asarray(obs, dtype=np.float32))
+            states.append(np.asarray(obs, dtype=np.float32)[:state_dim])
             obs, reward, terminated, truncated, info = env.step(action[0])
             total += float(reward)
             steps += 1

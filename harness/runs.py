@@ -294,6 +294,12 @@ class RunDir:
                     "resumed": old.get("resumed", []) + [start]}
         atomic_write_json(meta_path, meta)
 
+    def set_meta(self, key: str, value: Any) -> None:
+        """Set one entry of ``meta.json`` (written by `create`), e.g. the ``observation`` layout once the envs exist."""
+        meta_path = self.path / "meta.json"
+        meta = read_json(meta_path) if meta_path.is_file() else {}
+        atomic_write_json(meta_path, {**meta, key: value})
+
     def wipe(self) -> None:
         """Delete everything in the run directory but its lock file (held by this process: `run_lock`)."""
         if not self.path.is_dir():
@@ -471,10 +477,17 @@ def json_digest(obj: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+OFF_SECTIONS = {"obs.": "obs.visual"}
+"""Sections that are no part of a run's identity while their switch is off (empty): a state-observation run has
+the id (and checkpoint digest) it had before the ``obs`` section existed."""
+
+
 def identity(cfg_dict: dict[str, Any]) -> dict[str, Any]:
     """The config keys that make a run what it is (``out`` and logging settings excluded), flattened."""
     flat = flatten(cfg_dict)
-    return {k: v for k, v in sorted(flat.items()) if not any(k == p or k.startswith(p) for p in NON_IDENTITY_KEYS)}
+    off = [prefix for prefix, switch in OFF_SECTIONS.items() if not flat.get(switch)]
+    skip = (*NON_IDENTITY_KEYS, *off)
+    return {k: v for k, v in sorted(flat.items()) if not any(k == p or k.startswith(p) for p in skip)}
 
 
 def config_digest(cfg: RunConfig | dict[str, Any]) -> str:

@@ -10,9 +10,12 @@ similarity), which is stored beside r_task so that a relabel keeps it.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from methods.base import BatchReward
 
 
 def shaped_reward(r_task: np.ndarray, r_vlm: np.ndarray | float, weight: float, task_scale: float = 1.0,
@@ -25,19 +28,38 @@ def shaped_reward(r_task: np.ndarray, r_vlm: np.ndarray | float, weight: float, 
 
 
 class Shaping:
-    """Eq. (8) with a method's weight, task-reward scale and r^VLM: the online rewards and the relabel rewards."""
+    """Eq. (8) with a method's weight, task-reward scale and r^VLM: the online rewards and the relabel rewards.
 
-    def __init__(self, method: Any) -> None:
-        self.method = method
+    ``state_dim``: the width of the state part of an observation when observations carry more (a visual
+    embedding appended, `harness.observations`); every batch the method scores is cut to it, so reward models
+    see states only. None: observations are states.
+    """
+
+    def __init__(self, method: Any, state_dim: int | None = None) -> None:
+        self.method, self.state_dim = method, state_dim
+
+    def states(self, obs: np.ndarray) -> np.ndarray:
+        """The state part of observations [..., width] (a view; the observations themselves when they are states)."""
+        return obs if self.state_dim is None else obs[..., : self.state_dim]
+
+    def batch_reward(self, fn: BatchReward) -> BatchReward:
+        """A sample-time batch reward (``(obs, next_obs, r_task, success) -> r``) that sees the state parts only."""
+        if self.state_dim is None:
+            return fn
+
+        def on_states(obs: np.ndarray, next_obs: np.ndarray, r_task: np.ndarray, success: np.ndarray) -> np.ndarray:
+            return fn(self.states(obs), self.states(next_obs), r_task, success)
+
+        return on_states
 
     @property
     def uses_r_vlm(self) -> bool:
         """Whether the method's r^VLM (or a task-reward scale) enters the stored reward (False: task-only)."""
         return bool(self.method.shapes_reward)
 
-    def r_vlm(self, states: np.ndarray) -> np.ndarray:
-        """The method's r^VLM of a batch of states, float32[B]."""
-        return np.asarray(self.method.reward(states), np.float32)
+    def r_vlm(self, obs: np.ndarray) -> np.ndarray:
+        """The method's r^VLM of a batch of observations (their state parts), float32[B]."""
+        return np.asarray(self.method.reward(self.states(obs)), np.float32)
 
     def online(self, r_task: np.ndarray, r_vlm: np.ndarray | None, bonus: np.ndarray | None) -> np.ndarray:
         """The rewards of one vector-env step (``r_vlm`` None: the method does not shape, r^VLM = 0)."""
@@ -46,7 +68,7 @@ class Shaping:
             return shaped_reward(r_task, 0.0, 0.0, 1.0, bonus)
         return shaped_reward(r_task, r_vlm, m.weight, m.task_reward_scale, bonus)
 
-    def relabel_reward(self, states: np.ndarray, r_task: np.ndarray, bonus: np.ndarray) -> np.ndarray:
+    def relabel_reward(self, obs: np.ndarray, r_task: np.ndarray, bonus: np.ndarray) -> np.ndarray:
         """The reward of stored transitions under the method's current r^VLM (what a relabel writes)."""
         m = self.method
-        return shaped_reward(r_task, self.r_vlm(states), m.weight, m.task_reward_scale, bonus)
+        return shaped_reward(r_task, self.r_vlm(obs), m.weight, m.task_reward_scale, bonus)

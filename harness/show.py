@@ -47,6 +47,12 @@ def show_one(path: Path) -> str:
     ]
     if meta:
         lines.append(f"env        {meta.get('env_version', '?')}")
+        obs = meta.get("observation") or {}
+        if obs.get("visual"):
+            v = obs["visual"]
+            lines.append(f"obs        {obs['width']} wide: state {obs['state_width']} + {v['encoder']} "
+                         f"{v['embed_dim']} ({v['view']}, {v['frame'][1]}x{v['frame'][0]}); reward models read the "
+                         "state")
         lines.append(f"commit     {meta.get('git_commit') or '?'}{' (dirty)' if meta.get('git_dirty') else ''}")
     rows = run.read_eval()
     if rows:

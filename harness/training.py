@@ -14,7 +14,7 @@ import shutil
 import sys
 import time
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +28,7 @@ from harness import agents as agent_lib
 from harness.config import RunConfig, check_devices
 from harness.envs import SuccessReward, TrackedEnv
 from harness.evaluation import evaluate
+from harness.observations import VisualEnv, VisualObservations, VisualVecEnv, build_visual, observation_meta
 from harness.runs import (
     CheckpointWriter,
     RunDir,
@@ -67,11 +68,16 @@ def build_method(cfg: RunConfig, task: TaskSpec) -> RewardMethod:
     return info.cls(cfg, task)
 
 
-def make_env_fn(task: TaskSpec, seed: int, record_physics: bool, sparse: bool) -> Any:
+def make_env_fn(task: TaskSpec, seed: int, record_physics: bool, sparse: bool,
+                visual: VisualObservations | None = None) -> Any:
+    """A factory of one tracked env (with a `FrameSource` below the tracking layer for visual observations)."""
+
     def _make() -> TrackedEnv:
         env = task.make_env(seed)
         if sparse:
             env = SuccessReward(env)
+        if visual is not None:
+            env = visual.wrap(env)
         return TrackedEnv(env, record_physics=record_physics, handles=task.handles)
 
     return _make
@@ -151,19 +157,24 @@ class TrainingSession:
     def __init__(self, cfg: RunConfig, task: TaskSpec, run: RunDir) -> None:
         self.cfg, self.task, self.run = cfg, task, run
         self.method = build_method(cfg, task)
-        self.shaping = Shaping(self.method)
+        # visual observations: the agent sees concat(state, embedding), reward models the state part only
+        self.visual = build_visual(cfg.obs, task, cfg.render.visual)
+        self.state_dim = task.obs_dim if self.visual is not None else None
+        self.shaping = Shaping(self.method, self.state_dim)
         sparse = self.method.sparse_task_reward
         if sparse and task.metric != "success":
             raise ValueError(f"variant 'sparse' needs a task with a success flag; {task.key} has none")
         record = self.method.needs_physics
-        self.env = DummyVecEnv(
-            [make_env_fn(task, cfg.seed + rank, record, sparse) for rank in range(cfg.env.n_envs)]
+        self.vec = DummyVecEnv(
+            [make_env_fn(task, cfg.seed + rank, record, sparse, self.visual) for rank in range(cfg.env.n_envs)]
         )
-        self.eval_env = make_env_fn(task, cfg.seed + cfg.eval.seed_offset, False, False)()
+        self.env: DummyVecEnv | VisualVecEnv = self.vec if self.visual is None else self.visual.vec_env(self.vec)
+        eval_env = make_env_fn(task, cfg.seed + cfg.eval.seed_offset, False, False, self.visual)()
+        self.eval_env: TrackedEnv | VisualEnv = eval_env if self.visual is None else self.visual.single_env(eval_env)
         self.eval_initial = self.eval_env.snapshot()
         self.scorer: VideoScorer | None = None
         if self.method.backbone is not None:  # built now, so missing weights fail before training starts
-            model, _ = task.handles(self.env.envs[0])
+            model, _ = task.handles(self.vec.envs[0])
             m = self.method
             self.scorer = VideoScorer(cfg, task, m.backbone, model, length=m.segment_length, stride=m.segment_stride,
                                       run_dir=run.path, record=cfg.render.record, options=m.backbone_options,
@@ -177,8 +188,10 @@ class TrainingSession:
             if self.buffer is None:
                 raise ValueError(f"method {cfg.method!r} rewards sampled batches and needs an off-policy agent "
                                  "(agent.name tqc or sac)")
-            self.buffer.batch_reward = self.method.batch_reward
+            self.buffer.batch_reward = self.shaping.batch_reward(self.method.batch_reward)
         relay = self.method.relay_spec()
+        if relay is not None and self.state_dim is not None:
+            relay = replace(relay, batch_reward=self.shaping.batch_reward(relay.batch_reward))
         self.relay = (agent_lib.RelayAgent(self.agent, cfg.agent, relay, cfg.steps or 0, cfg.env.n_envs)
                       if relay is not None else None)
         self.policy_keys: dict[str, np.ndarray] | None = agent_lib.policy_key_snapshot(self.agent)
@@ -237,7 +250,7 @@ class TrainingSession:
 
     def run_eval(self, step: int) -> dict[str, float]:
         row = evaluate(self.agent, self.eval_env, self.cfg.eval.episodes, self.eval_initial,
-                       self.cfg.eval.deterministic, self.method)
+                       self.cfg.eval.deterministic, self.method, self.state_dim)
         row = {"step": float(step), **row, "wall_s": round(self.wall_elapsed(), 1)}
         self.run.append_eval(row)
         self.last_eval_step = step
@@ -287,7 +300,7 @@ class TrainingSession:
             agent_lib.save_agent_state(self.agent, writer.file("agent.bin"), self.policy_keys)
             if self.cfg.checkpoint.save_buffer and self.buffer is not None:
                 np.savez(writer.file("buffer.npz"), **self.buffer.state_arrays())
-            snaps = [e.snapshot() for e in self.env.envs]
+            snaps = [e.snapshot() for e in self.vec.envs]
             np.savez(writer.file("envs.npz"), **{f"actions_{i}": s["actions"] for i, s in enumerate(snaps)})
             save_tree(self.method.state_dict(), writer.file("method"))
             relay_state = None
@@ -330,7 +343,7 @@ class TrainingSession:
                         self.buffer.load_state_arrays(dict(z))
                 self.buffer.rng.bit_generator.state = state["buffer_rng"]
             with np.load(ckpt / "envs.npz") as z:
-                actions = [z[f"actions_{i}"] for i in range(len(self.env.envs))]
+                actions = [z[f"actions_{i}"] for i in range(len(self.vec.envs))]
             self.method.load_state_dict(load_tree(ckpt / "method"))
             if self.relay is not None:
                 self.relay.load_state((ckpt / "relay.bin").read_bytes(), state["relay"], str(ckpt / "relay.bin"))
@@ -341,9 +354,11 @@ class TrainingSession:
                 f"checkpoint {ckpt} is unreadable or from another config ({type(err).__name__}: {err}). "
                 "Rerun with --force to start the run over."
             ) from None
-        obs = [env.restore({"rng": e["rng"], "seed": e["seed"], "actions": a})
-               for env, e, a in zip(self.env.envs, state["envs"], actions, strict=True)]
-        agent_lib.set_loop_state(self.agent, state["agent_loop"], int(state["step"]), np.stack(obs))
+        obs = np.stack([env.restore({"rng": e["rng"], "seed": e["seed"], "actions": a})
+                        for env, e, a in zip(self.vec.envs, state["envs"], actions, strict=True)])
+        if isinstance(self.env, VisualVecEnv):  # the restored instants' frames, encoded: the observations again
+            obs = self.env.observe(obs)
+        agent_lib.set_loop_state(self.agent, state["agent_loop"], int(state["step"]), obs)
         _set_global_rng_state(state["global_rng"])
         self.policy_keys = agent_lib.policy_key_snapshot(self.agent)
         self.episodes_seen = int(state["episodes_seen"])
@@ -394,13 +409,9 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
     check_devices(cfg)  # cuda without CUDA fails here, before a run directory exists
     task = task_registry.get_task(cfg.suite, cfg.task).configured(cfg.env)  # a missing asset fails here, at once
     if cfg.steps is None:
-        from dataclasses import replace
-
         cfg = replace(cfg, steps=task.paper_budget)
     unit = agent_lib.rollout_transitions(cfg)  # the agent collects whole rollouts of this many transitions
     if cfg.steps % unit:
-        from dataclasses import replace
-
         rounded = -(-cfg.steps // unit) * unit
         log(f"[note] steps={cfg.steps} rounded up to {rounded}, a multiple of the rollout size {unit}")
         cfg = replace(cfg, steps=rounded)
@@ -447,6 +458,7 @@ def _train_locked(cfg: RunConfig, task: TaskSpec, run: RunDir, digest: str, unit
         # a fresh start clears what an attempt killed before its first checkpoint wrote (before the logger opens tb/)
         discarded = run.reset_results() if chosen is None else []
         session = TrainingSession(cfg, task, run)
+        run.set_meta("observation", observation_meta(task, session.visual))  # widths, encoder, what f(s) reads
     except BaseException:
         if created:  # a setup failure (missing weights, no GL) leaves no half-made run dir to trip the rerun
             shutil.rmtree(run.path, ignore_errors=True)

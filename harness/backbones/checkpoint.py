@@ -16,8 +16,9 @@ from pathlib import Path
 
 import torch
 
-WRAPPER_KEYS = ("model", "state_dict", "module")
-"""Top-level keys under which training code nests the weights (InternVideo's .pth uses ``model``)."""
+WRAPPER_KEYS = ("model", "state_dict", "module", "r3m")
+"""Top-level keys under which training code nests the weights (InternVideo's .pth uses ``model``, R3M's
+``model.pt`` ``r3m``)."""
 
 WRAPPER_PREFIXES = ("module.", "model.")
 """Key prefixes that wrappers (DataParallel, a parent module) add to every key; stripped when all keys have one."""

@@ -8,7 +8,7 @@ names the file expected in it). A missing file raises `MissingWeightsError` nami
 ``harness weights fetch NAME`` command, before any training starts.
 
 ``fetch`` downloads from the Hugging Face hub (``huggingface_hub``, with its progress bar) or, for the
-S3D files that are not on the hub, from their authors' URL (with a tqdm progress bar), then verifies
+S3D and R3M files that are not on the hub, from their authors' URLs (with a tqdm progress bar), then verifies
 the file: exact size and sha256 where the table knows them (none are recorded yet: the values were not
 available when this table was written, so they are ``None``), else an approximate size (parameter count
 x 4 bytes for fp32 checkpoints) that warns when off by more than 10%. The measured size and sha256 go
@@ -96,6 +96,11 @@ def _mb(n_params: int) -> int:
     return n_params * 4
 
 
+R3M_DRIVE_IDS = {18: "1A1ic-p4KtYlKXdXHcV2QV0cUzI4kn0u-", 34: "15bXD3QRhspIRacOKyWPw5y2HpoWUCEnE",
+                 50: "1Xu0ssuG0N1zjZS54wmWzJ7-nb0-7XzbA"}
+"""Google Drive ids of R3M's released ``model.pt`` files, from ``load_r3m`` in facebookresearch/r3m (not on the hub;
+size and sha256 unknown here, so a fetch records them in the sidecar without checking)."""
+
 KNOWN_WEIGHTS: dict[str, WeightSpec] = {
     s.name: s
     for s in (
@@ -119,6 +124,11 @@ KNOWN_WEIGHTS: dict[str, WeightSpec] = {
         WeightSpec("s3d-howto100m-dict", "s3d_dict.npy", "MVR_HARNESS_S3D_DICT",
                    "S3D HowTo100M word dictionary (66,250 words)",
                    url="https://www.rocq.inria.fr/cluster-willow/amiech/howto100m/s3d_dict.npy", licence="none stated"),
+        *(WeightSpec(f"r3m-{depth}", "model.pt", f"MVR_HARNESS_R3M_{depth}",
+                     f"R3M ResNet-{depth} (Ego4D), R3M's model.pt ({{'r3m': DataParallel state dict}}); an image "
+                     "encoder for obs.visual", url=f"https://drive.google.com/uc?export=download&confirm=t&id={gid}",
+                     licence="MIT")
+          for depth, gid in R3M_DRIVE_IDS.items()),
         WeightSpec("clip-bpe-vocab", "bpe_simple_vocab_16e6.txt.gz", "MVR_HARNESS_CLIP_BPE",
                    "CLIP BPE merges for the ViCLIP tokenizer (also shipped inside open-clip-torch)",
                    repo_id="OpenGVLab/ViCLIP-B-16-hf", licence="MIT"),

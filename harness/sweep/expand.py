@@ -43,7 +43,8 @@ from harness.config import RunConfig, resolve_config, section_owner
 from harness.runs import LABEL_SEP, config_digest, run_dir
 from harness.sweep.spec import SweepError, SweepSpec, canonical_block, for_method, merged_overrides
 
-LABEL_ALIASES = {"agent.name": "agent", "vlm.backbone": "backbone", "vlm.synthetic_progress": "vlm"}
+LABEL_ALIASES = {"agent.name": "agent", "vlm.backbone": "backbone", "vlm.synthetic_progress": "vlm",
+                 "obs.visual": "visual"}
 """Short names of the most swept keys in run labels (and ``w`` for any method section's ``weight``)."""
 WEIGHT_ALIAS = "w"
 """The label name of a method section's ``weight`` key (w in r = r_task + w * r_VLM)."""

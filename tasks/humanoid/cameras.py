@@ -32,8 +32,9 @@ def cam_default_view() -> CameraSpec:
 
 
 def humanoid_rig() -> CameraRig:
-    """az000/az090/az180/az270 around the robot's COM (4 m, -15°) for MVR, plus ``cam_default``."""
+    """az000/az090/az180/az270 around the robot's COM (4 m, -15°) for MVR, plus ``cam_default`` (also the default
+    view of pixel observations, ``obs.visual``)."""
     views = azimuth_views(MVR_AZIMUTHS, distance=MVR_DISTANCE, elevation=MVR_ELEVATION, lookat=(0.0, 0.0, 0.0),
                           track_body=TRACK_BODY)
     return CameraRig(views=(*views, cam_default_view()), default_views=tuple(v.name for v in views),
-                     extra={"video": "cam_default"})
+                     extra={"video": "cam_default", "obs": "cam_default"})

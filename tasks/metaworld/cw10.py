@@ -39,8 +39,10 @@ CW10_RIG = CameraRig(
         CameraSpec(name="gripperPOV", kind="fixed", camera="gripperPOV"),
     ),
     default_views=("az000", "az090", "az180", "az270"),
-    extra={"hand": "gripperPOV"},
+    extra={"hand": "gripperPOV", "obs": "corner2"},
 )
+"""``obs``: the default view of pixel observations (``obs.visual``): ``corner2``, the MetaWorld camera pixel-based
+agents commonly use (TD-MPC's and DrQ-v2's MetaWorld wrappers); the MVR paper does not name its view."""
 
 
 def _metaworld_version() -> str:
