@@ -111,6 +111,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="seeds each reported cell must have")
     rep.add_argument("--at-step", type=_int_at_least(0, "an environment step"), default=None,
                      help="score runs at this step instead of their last eval")
+    rep.add_argument("--normalise", default="max-return", choices=("max-return", "random-success"),
+                     help="returns as scores for aggregates and profiles: return / max_return (default, the paper's) "
+                          "or (R - R_random) / (R_success_bar - R_random) (HumanoidBench, SimBa)")
 
     from harness.sweep import SWEEP_EPILOG, add_sweep_arguments
 
@@ -244,7 +247,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     try:
         result = build_report(Path(args.runs_dir), Path(args.out) if args.out else None,
                               formats=tuple(args.formats or ["md"]), with_references=args.with_references,
-                              check=args.check, min_seeds=args.min_seeds, at_step=args.at_step)
+                              check=args.check, min_seeds=args.min_seeds, at_step=args.at_step,
+                              normalisation=args.normalise)
     except (ValueError, KeyError, FileNotFoundError, NotADirectoryError) as err:
         raise CliError(str(err).strip("'\"")) from None
     print(result.markdown)

@@ -23,6 +23,8 @@ from typing import Any, Literal, TypedDict
 
 import numpy as np
 
+from reports.normalisation import normalise, random_return
+
 
 class TaskInfo(TypedDict):
     """The facts about a task that scores need: headline metric, largest return and success bar."""
@@ -291,11 +293,7 @@ def metric_value(score: Score, info: TaskInfo) -> float:
 
 def normalised(value: float, info: TaskInfo) -> float:
     """Normalised score: return / max_return for return tasks, success rate as is; NaN without max_return."""
-    if info["metric"] == "success":
-        return value
-    if not info["max_return"]:
-        return math.nan
-    return value / info["max_return"]
+    return normalise(value, info["metric"], info["max_return"], info["success_bar"])
 
 
 def long_table(runs: Iterable[RunRecord]) -> list[dict[str, Any]]:
@@ -342,6 +340,8 @@ class Catalog:
     suites: dict[str, list[str]] = field(default_factory=dict)
     methods: dict[str, dict[str, Any]] = field(default_factory=dict)
     conflicts: dict[tuple[str, str], dict[tuple[Any, ...], list[Path]]] = field(default_factory=dict)
+    normalisation: str = "max-return"
+    """How `normalise` turns returns into scores (`reports.normalisation.NORMALISATIONS`)."""
 
     @classmethod
     def from_runs(cls, runs: Iterable[RunRecord]) -> Catalog:
@@ -367,6 +367,13 @@ class Catalog:
             known = ", ".join(f"{s}/{t}" for s, t in self.tasks) or "(none)"
             raise KeyError(f"no task facts for {suite}/{task}: no run of it here; tasks with runs: {known}") from None
         return TaskInfo(metric=f["metric"], max_return=f["max_return"], success_bar=f["success_bar"])
+
+    def normalise(self, value: float, suite: str, task: str) -> float:
+        """``value`` (the task's metric) as a normalised score under this catalog's `normalisation`."""
+        info = self.info(suite, task)
+        random = random_return(suite, task) if self.normalisation == "random-success" and info["metric"] == "return" \
+            else None
+        return normalise(value, info["metric"], info["max_return"], info["success_bar"], self.normalisation, random)
 
     def title(self, suite: str, task: str) -> str:
         """The task's row title (``Sit_Simple``) as its runs recorded it; the name where none did."""

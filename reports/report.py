@@ -25,9 +25,9 @@ from reports.load import (
     load_runs,
     long_table,
     metric_value,
-    normalised,
     run_score,
 )
+from reports.normalisation import DESCRIPTIONS, check_normalisation
 from reports.plots import plot_ablation, plot_aggregates, plot_learning_curves, plot_performance_profiles
 from reports.references import load_reference, place_references, resolve_reference_names
 from reports.stats import Interval, Ties, aggregate_intervals, mean_std, performance_profile_ci
@@ -282,7 +282,8 @@ def _normalised_per_task(
     per_task, used = [], []
     for t in tasks:
         info = catalog.info(suite, t)
-        vals = [normalised(metric_value(s, info), info) for _, s, _ in _scores(cells.get((t, lab), []), at_step)]
+        vals = [catalog.normalise(metric_value(s, info), suite, t) for _, s, _ in _scores(cells.get((t, lab), []),
+                                                                                             at_step)]
         vals = [v for v in vals if not np.isnan(v)]
         if vals:
             per_task.append(np.asarray(vals))
@@ -333,13 +334,14 @@ def build_suite(
         rows.append([title, str(sum(len(a) for a in per_task)), f"{len(used)}/{len(all_tasks)}",
                      _fmt_iv(ivs["iqm"]), _fmt_iv(ivs["mean"]), _fmt_iv(ivs["optimality_gap"])])
     if rows:
-        norm = ("return / max_return" if table.metric == "return" else "success rate")
+        norm = (DESCRIPTIONS[catalog.normalisation] if table.metric == "return" else "success rate")
         rep.aggregate_table = SimpleTable(
             name=f"{suite}_aggregates",
             header=["Method", "Runs", "Tasks", "IQM [95% CI]", "Mean [95% CI]", "Optimality gap [95% CI]"],
             rows=rows,
             notes=[f"Normalised score: {norm}. IQM pools all runs (25% trimmed each side); mean and optimality "
-                   f"gap (gamma = 1) average per-task means; 95% percentile intervals from a stratified bootstrap "
+                   f"gap (gamma = 1: {GAP_THRESHOLD[catalog.normalisation] if table.metric == 'return' else 'success'}"
+                   f") average per-task means; 95% percentile intervals from a stratified bootstrap "
                    f"({reps} resamples of runs within each task, seed {seed})."],
             caption=f"{suite}: aggregate normalised scores",
         )
@@ -425,6 +427,9 @@ def _suite_plots(
 
 # ---------------------------------------------------------------- report
 
+GAP_THRESHOLD = {"max-return": "max_return", "random-success": "the success bar"}
+"""What a normalised score of 1 (the optimality gap's threshold) is under each normalisation."""
+
 def _normalise_formats(formats: Iterable[str]) -> list[str]:
     out = []
     for f in formats:
@@ -436,7 +441,7 @@ def _normalise_formats(formats: Iterable[str]) -> list[str]:
     return out
 
 
-def _runs_csv(runs: Sequence[RunRecord], at_step: int | None) -> str:
+def _runs_csv(runs: Sequence[RunRecord], at_step: int | None, catalog: Catalog) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["suite", "task", "method", "variant", "seed", "score_step", "return_mean", "success_rate", "score",
@@ -447,8 +452,8 @@ def _runs_csv(runs: Sequence[RunRecord], at_step: int | None) -> str:
         value = metric_value(s, info) if s else None
         w.writerow([r.suite, r.task, r.method, r.variant or "", r.seed, s.step if s else "",
                     s.return_mean if s else "", s.success_rate if s else "", "" if value is None else value,
-                    "" if value is None else normalised(value, info), int(r.complete), r.budget, r.steps,
-                    r.env_version or "", r.agent or "", r.backbone or "", r.git_commit or "", r.path])
+                    "" if value is None else catalog.normalise(value, r.suite, r.task), int(r.complete), r.budget,
+                    r.steps, r.env_version or "", r.agent or "", r.backbone or "", r.git_commit or "", r.path])
     return buf.getvalue()
 
 
@@ -473,14 +478,17 @@ def build_report(
     ties: Ties = "min",
     reps: int = 2000,
     seed: int = 0,
+    normalisation: str = "max-return",
 ) -> ReportResult:
     """Load every run under ``runs_dir``, compute the report and write it to ``out_dir`` in ``formats``.
 
     ``with_references`` names published reference sets to place beside ours (``paper``, ``tdmpc2``,
     ``humanoidbench``, ``simbav2``, ``published``, ``all``, ids, or a comma list). With ``check`` the
     problems of ``check_runs`` raise ``ReportCheckError`` before anything is written; without it they
-    are listed in the report. ``out_dir=None`` writes nothing (Markdown is still returned).
+    are listed in the report. ``out_dir=None`` writes nothing (Markdown is still returned). ``normalisation``
+    (`reports.normalisation.NORMALISATIONS`) turns returns into the aggregates' and profiles' scores.
     """
+    check_normalisation(normalisation)
     fmts = _normalise_formats(formats)
     if out_dir is None and any(f in ("png", "pdf") for f in fmts):
         raise ValueError("plots (png/pdf) need an out_dir to be written to")
@@ -488,6 +496,7 @@ def build_report(
         resolve_reference_names(with_references)  # fail early on a bad name
     runs = load_runs(runs_dir)
     catalog = Catalog.from_runs(runs)
+    catalog.normalisation = normalisation
     problems = check_runs(runs, min_seeds=min_seeds, at_step=at_step)
     if check and problems:
         raise ReportCheckError(problems)
@@ -500,7 +509,8 @@ def build_report(
     md = [f"# Report: {runs_dir}", "",
           f"{len(runs)} runs in {len(suites)} suite(s). Score of a run: "
           + (f"its last evaluation at or before step {at_step}." if at_step is not None
-             else "its last evaluation (eval.csv; summary.json's final when eval.csv is empty)."), ""]
+             else "its last evaluation (eval.csv; summary.json's final when eval.csv is empty).")
+          + f" Normalised returns: {DESCRIPTIONS[normalisation]}.", ""]
     md += ["## Checks", ""]
     md += [f"- {p}" for p in problems] if problems else ["All checks passed"
                                                          + (f" (>= {min_seeds} seeds per cell)." if min_seeds else ".")]
@@ -550,7 +560,7 @@ def build_report(
         if "md" in fmts:
             texts["report.md"] = markdown
         if "csv" in fmts:
-            texts["runs.csv"] = _runs_csv(runs, at_step)
+            texts["runs.csv"] = _runs_csv(runs, at_step, catalog)
             texts["long_table.csv"] = _long_csv(long_table(runs))
         for name, text in texts.items():
             path = out_dir / name

@@ -440,3 +440,37 @@ def test_reports_import_only_stdlib_numpy_matplotlib_core_and_have_no_file_cycle
 
     for mod in files:
         visit(mod, [])
+
+
+def test_random_success_normalisation_by_hand(humanoid_runs: Path, tmp_path: Path, monkeypatch) -> None:
+    from reports import normalisation
+
+    table = tmp_path / "random.json"
+    table.write_text(json.dumps({"tasks": {"humanoid/walk": {"mean": 100.0}, "humanoid/run": {"mean": 50.0}}}))
+    monkeypatch.setattr("reports.load.random_return", lambda s, t: normalisation.random_return(s, t, table))
+    res = build_report(humanoid_runs, tmp_path / "out", formats=("md", "csv"), reps=200,
+                       normalisation="random-success")
+    # walk (bar 700): (R - 100) / 600; run (bar 700): (R - 50) / 650
+    mvr = [(900 - 100) / 600, (800 - 100) / 600, (700 - 100) / 600] + [(300 - 50) / 650] * 3
+    agg = res.suites["humanoid"].aggregates["MVR"]
+    assert agg["mean"].point == pytest.approx((sum(mvr[:3]) / 3 + mvr[3]) / 2)
+    # the optimality gap's threshold is the success bar (score 1): walk's seeds all pass it, run's miss by 1 - 250/650
+    assert agg["optimality_gap"].point == pytest.approx((0.0 + (1 - 250 / 650)) / 2)
+    assert "(return - random return) / (success bar - random return)" in res.markdown
+    assert "gamma = 1: the success bar" in res.markdown
+    runs_rows = list(csv.DictReader((tmp_path / "out" / "runs.csv").open()))
+    walk0 = next(r for r in runs_rows if r["task"] == "walk" and r["method"] == "mvr" and r["seed"] == "0"
+                 and not r["variant"])
+    assert float(walk0["normalised"]) == pytest.approx(800 / 600)
+    with pytest.raises(ValueError, match="unknown normalisation 'z-score'; valid: max-return, random-success"):
+        build_report(humanoid_runs, None, normalisation="z-score")
+
+
+def test_the_measured_random_returns_cover_the_humanoid_suite() -> None:
+    from reports.normalisation import random_return, random_returns
+
+    data = random_returns()
+    assert data["command"].startswith("python -m harness.random_returns")
+    for task in HUMANOID_TASKS:
+        r = random_return("humanoid", task)
+        assert r is not None and 0.0 < r < 100.0, task  # a random policy falls within ~50 steps
