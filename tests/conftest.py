@@ -1,9 +1,15 @@
 """Shared test setup: CPU-only offscreen rendering and quiet, single-threaded JAX; kill/resume and a toy method."""
 
 import os
+import tempfile
 
 os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+# JAX's persistent compilation cache: SBX compiles the same programs for every agent a test builds (and for
+# every `harness run` subprocess); with the cache, each is compiled once per machine. Same programs, same results.
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettempdir(), "mvr-harness-test-jax-cache"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "-1")
 # The shared asset folder (HumanoidBench's ankle mesh), as the Makefile and CI export it, for a bare pytest too.
 SHARED = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared")
 if "MVR_HARNESS_ASSETS" not in os.environ and os.path.isdir(os.path.join(SHARED, "assets")):
