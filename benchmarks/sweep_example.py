@@ -14,6 +14,13 @@ which runs exactly these two commands (``--print`` shows them):
     harness report runs/sweep-example --out reports/examples --format md --format latex --format csv \
         --format png --with-references paper
 
+``--analyze`` adds the reward-quality study and the ranked frames of the MVR runs (``--print --analyze`` shows
+the commands), per task:
+
+    harness analyze runs/sweep-example/cw10/<task>/mvr/seed0 runs/sweep-example/cw10/<task>/mvr/seed1 \
+        --episodes 100 --out reports/examples/analysis/<task>
+    harness inspect runs/sweep-example/cw10/<task>/mvr/seed0 --k 6 --out reports/examples/inspect/<task>
+
 The run directories (checkpoints, TensorBoard) stay under ``runs/`` (git-ignored); only the report's small
 text files and plots land in ``reports/examples/``.
 """
@@ -53,6 +60,19 @@ def report_argv(out: str, report_dir: str) -> list[str]:
             "--format", "png", "--with-references", "paper"]
 
 
+TASKS = ("window-close", "faucet-close")
+
+
+def analysis_argvs(out: str, report_dir: str, episodes: int = 100) -> list[list[str]]:
+    """``harness analyze`` and ``harness inspect`` arguments for the example's MVR runs, per task."""
+    argvs = []
+    for task in TASKS:
+        runs = [f"{out}/cw10/{task}/mvr/seed{s}" for s in (0, 1)]
+        argvs.append(["analyze", *runs, "--episodes", str(episodes), "--out", f"{report_dir}/analysis/{task}"])
+        argvs.append(["inspect", runs[0], "--k", "6", "--out", f"{report_dir}/inspect/{task}"])
+    return argvs
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=20_000, help="environment steps per run")
@@ -60,12 +80,16 @@ def main() -> int:
     p.add_argument("--out", default="runs/sweep-example", help="root of the run directories")
     p.add_argument("--report-dir", default="reports/examples", help="where the report goes")
     p.add_argument("--dry-run", action="store_true", help="list the runs and stop")
-    p.add_argument("--print", action="store_true", help="print the two harness commands and stop")
+    p.add_argument("--print", action="store_true", help="print the harness commands and stop")
+    p.add_argument("--analyze", action="store_true",
+                   help="then harness analyze and harness inspect the MVR runs (reports/examples/analysis, inspect)")
+    p.add_argument("--episodes", type=int, default=100, help="episodes per run for harness analyze")
     a = p.parse_args()
     sweep, report = sweep_argv(a.steps, a.workers, a.out), report_argv(a.out, a.report_dir)
+    extra = analysis_argvs(a.out, a.report_dir, a.episodes) if a.analyze else []
     if a.print:
-        print("harness " + shlex.join(sweep))
-        print("harness " + shlex.join(report))
+        for argv in (sweep, report, *extra):
+            print("harness " + shlex.join(argv))
         return 0
     from harness.cli import main as harness
 
@@ -79,6 +103,8 @@ def main() -> int:
         return rc
     rc = harness(report)
     print(f"sweep {sweep_wall / 60:.1f} min wall, report {time.time() - t0 - sweep_wall:.0f} s", file=sys.stderr)
+    for argv in extra:
+        rc = rc or harness(argv)
     return rc
 
 

@@ -26,6 +26,8 @@ EPILOG = """examples:
   harness run --method task-only --suite cw10 --budget smoke          # every CW10 task, one after another
   harness run --suite cw10 --task hammer --set agent.batch_size=512 --set eval.every=50000
   harness show runs/cw10/window-close/task-only/seed0
+  harness analyze runs/cw10/window-close/mvr/seed0 --episodes 100   # reward-quality tables, |r_VLM| decay
+  harness inspect runs/cw10/window-close/mvr/seed0 --k 8             # top/bottom-ranked frames, D_ref strips
   harness config                                                        # every --set key with its default
 """
 
@@ -111,6 +113,32 @@ def _parser() -> argparse.ArgumentParser:
                      help="seeds each reported cell must have")
     rep.add_argument("--at-step", type=_int_at_least(0, "an environment step"), default=None,
                      help="score runs at this step instead of their last eval")
+
+    ana = sub.add_parser("analyze", help="reward-signal quality of trained runs: the paper's correlation tables and "
+                                         "the |r_VLM| decay", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+                         description="Roll out a trained run's policy (its evaluation protocol), film every episode "
+                                     "from the method's views with the run's backbone and write the paper's "
+                                     "reward-quality tables (Markdown + LaTeX) and the |r_VLM| decay curve.")
+    ana.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run directories (several: one table row each)")
+    ana.add_argument("--episodes", type=_int_at_least(1, "episodes to roll out"), default=100,
+                     help="episodes per run")
+    ana.add_argument("--checkpoint", default=None,
+                     help="checkpoint folder (checkpoint, checkpoint.prev, or a path); default: the newest intact one")
+    ana.add_argument("--out", default=None, help="output folder (default: RUN_DIR/analysis; several runs: required)")
+
+    ins = sub.add_parser("inspect", help="top-/bottom-ranked frames by r_task and the shaped reward, and the "
+                                         "method's reference set, as PNG and HTML",
+                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ins.add_argument("run_dir", metavar="RUN_DIR", help="a run directory")
+    ins.add_argument("--k", type=_int_at_least(1, "frames per row"), default=8, help="frames per ranking")
+    ins.add_argument("--episodes", type=_int_at_least(1, "episodes"), default=20,
+                     help="the latest N recordings, or N rollouts when the run has none")
+    ins.add_argument("--checkpoint", default=None,
+                     help="checkpoint folder (checkpoint, checkpoint.prev, or a path); default: the newest intact one")
+    ins.add_argument("--view", default=None, help="camera view of the frames (default: the method's first view)")
+    ins.add_argument("--min-gap", type=_int_at_least(0, "steps"), default=10,
+                     help="chosen states of one episode are at least this many steps apart")
+    ins.add_argument("--out", default=None, help="output folder (default: RUN_DIR/inspect)")
 
     from harness.sweep import SWEEP_EPILOG, add_sweep_arguments
 
@@ -253,6 +281,35 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _progress(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    from harness.analysis import analyze, markdown_report
+
+    if args.out is not None:
+        writable_dir("--out", args.out)
+    runs, paths = analyze([Path(p) for p in args.run_dirs], episodes=args.episodes, checkpoint=args.checkpoint,
+                          out=Path(args.out) if args.out else None, log=_progress)
+    print(markdown_report(runs))
+    for path in paths:
+        _progress(f"wrote {path}")
+    return 0
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
+    from harness.inspection import inspect_run
+
+    if args.out is not None:
+        writable_dir("--out", args.out)
+    paths = inspect_run(Path(args.run_dir), k=args.k, episodes=args.episodes, out=Path(args.out) if args.out else None,
+                        checkpoint=args.checkpoint, view=args.view, min_gap=args.min_gap, log=_progress)
+    for path in paths:
+        print(f"wrote {path}")
+    return 0
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from harness import sweep
 
@@ -263,7 +320,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"list": cmd_list, "run": cmd_run, "show": cmd_show, "config": cmd_config, "report": cmd_report,
-            "sweep": cmd_sweep}
+            "sweep": cmd_sweep, "analyze": cmd_analyze, "inspect": cmd_inspect}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,39 +2,94 @@
 
 Success is ``info["success"]`` at the final step of an episode (MetaWorld; the paper's metric);
 the return is the sum of task rewards. The eval env is restored to its initial snapshot before
-each evaluation, so every evaluation of a run sees the same goals and resets.
+each evaluation, so every evaluation of a run sees the same goals and resets. `rollouts` is the protocol
+itself (``harness analyze`` and ``inspect`` play the same episodes, more of them, with physics states).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from harness.envs import TrackedEnv
 
+LAST_STEPS = 100
+"""The paper's automatic-shaping statistic reads |r_VLM| over the final this many steps of successful episodes."""
 
-def evaluate(agent: Any, env: TrackedEnv, episodes: int, initial: dict[str, Any], deterministic: bool = True,
-             method: Any = None) -> dict[str, float]:
-    """Run ``episodes`` episodes from the snapshot ``initial``; return the eval.csv row (without step)."""
+
+@dataclass
+class Rollout:
+    """One episode of the evaluation protocol."""
+
+    observations: np.ndarray
+    """float32[T, obs_dim]: the state each action was taken from (s_0 ... s_{T-1})."""
+    final_observation: np.ndarray
+    """float32[obs_dim]: s_T, the observation after the last action."""
+    task_rewards: np.ndarray
+    """float32[T]."""
+    successes: np.ndarray
+    """float32[T]: info["success"] per step (zeros without a flag)."""
+    task_return: float
+    """Sum of the task rewards (accumulated in float64, as eval.csv has always been)."""
+    physics: np.ndarray | None = None
+    """float64[T, state_dim] physics states for re-rendering (when the env records them)."""
+
+    @property
+    def length(self) -> int:
+        return len(self.task_rewards)
+
+    @property
+    def final_success(self) -> float:
+        """info["success"] at the final step (the paper's success, MetaWorld)."""
+        return float(self.successes[-1]) if len(self.successes) else 0.0
+
+    def succeeded(self, success_bar: float | None = None) -> bool:
+        """The final-step flag, or, with ``success_bar`` (return tasks: humanoid), return >= the bar."""
+        return self.task_return >= success_bar if success_bar is not None else self.final_success > 0
+
+
+def success_bar(task: Any) -> float | None:
+    """The return that counts as success for a task without a success flag (humanoid), else None (the flag)."""
+    return task.success_bar if task.metric == "return" else None
+
+
+def rollouts(agent: Any, env: TrackedEnv, episodes: int, initial: dict[str, Any],
+             deterministic: bool = True) -> Iterator[Rollout]:
+    """The protocol's ``episodes`` episodes from the snapshot ``initial``, one at a time."""
     env.restore(initial)
-    returns, successes, lengths, r_vlm = [], [], [], []
     for _ in range(episodes):
         obs, _ = env.reset()
-        done, total, steps, info = False, 0.0, 0, {}
-        states = []
+        done, total, info = False, 0.0, {}
         while not done:
             action, _ = agent.predict(np.asarray(obs)[None], deterministic=deterministic)
-            states.append(np.asarray(obs, dtype=np.float32))
             obs, reward, terminated, truncated, info = env.step(action[0])
             total += float(reward)
-            steps += 1
             done = terminated or truncated
-        returns.append(total)
-        successes.append(float(info.get("success", 0.0)))
-        lengths.append(steps)
+        record = info["episode_record"]
+        yield Rollout(record["observations"], np.asarray(obs, np.float32), record["task_rewards"],
+                      record["successes"], total, record["physics"])
+
+
+def evaluate(agent: Any, env: TrackedEnv, episodes: int, initial: dict[str, Any], deterministic: bool = True,
+             method: Any = None, success_bar: float | None = None) -> dict[str, float]:
+    """Run ``episodes`` episodes from the snapshot ``initial``; return the eval.csv row (without step).
+
+    With a shaping ``method``: ``r_vlm_mean`` (mean r_VLM per episode) and ``r_vlm_abs_last100_success`` (mean
+    |r_VLM| over the last `LAST_STEPS` steps of successful episodes; success as `Rollout.succeeded` with
+    ``success_bar``), the quantity of the paper's automatic-shaping claim, tracked over training."""
+    returns, successes, lengths, r_vlm, tail = [], [], [], [], []
+    for ep in rollouts(agent, env, episodes, initial, deterministic):
+        returns.append(ep.task_return)
+        successes.append(ep.final_success)
+        lengths.append(ep.length)
         if method is not None and method.shapes_reward:
-            r_vlm.append(float(np.mean(method.reward(np.stack(states)))))
+            r = method.reward(ep.observations)
+            r_vlm.append(float(np.mean(r)))
+            if ep.succeeded(success_bar):
+                tail.append(float(np.mean(np.abs(np.asarray(r[-LAST_STEPS:], np.float64)))))
     row = {
         "return_mean": float(np.mean(returns)),
         "return_std": float(np.std(returns)),
@@ -44,4 +99,6 @@ def evaluate(agent: Any, env: TrackedEnv, episodes: int, initial: dict[str, Any]
     }
     if r_vlm:
         row["r_vlm_mean"] = float(np.mean(r_vlm))
+    if tail:
+        row["r_vlm_abs_last100_success"] = float(np.mean(tail))
     return row

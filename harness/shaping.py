@@ -50,3 +50,20 @@ class Shaping:
         """The reward of stored transitions under the method's current r^VLM (what a relabel writes)."""
         m = self.method
         return shaped_reward(r_task, self.r_vlm(states), m.weight, m.task_reward_scale, bonus)
+
+    def per_transition(self, states: np.ndarray, next_states: np.ndarray, r_task: np.ndarray,
+                       successes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(r^VLM(s_t), the reward the agent learns from) of an episode's transitions, under the current method.
+
+        The learned reward is the method's batch reward where it has one (FuRL: computed at sampling), else
+        eq. (8) as stored (r_task for methods that do not shape); end-of-episode bonuses are left out (RoboCLIP's
+        comes from filming the episode during training)."""
+        m = self.method
+        r_vlm = self.r_vlm(states)
+        if m.batch_reward is not None:
+            shaped = m.batch_reward(states, next_states, np.asarray(r_task, np.float32),
+                                    np.asarray(successes, np.float32))
+            return r_vlm, np.asarray(shaped, np.float32)
+        if not self.uses_r_vlm:
+            return r_vlm, np.asarray(r_task, np.float32)
+        return r_vlm, shaped_reward(r_task, r_vlm, m.weight, m.task_reward_scale)

@@ -27,7 +27,7 @@ from core.state_io import load_tree, save_tree
 from harness import agents as agent_lib
 from harness.config import RunConfig, check_devices
 from harness.envs import SuccessReward, TrackedEnv
-from harness.evaluation import evaluate
+from harness.evaluation import evaluate, success_bar
 from harness.runs import (
     CheckpointWriter,
     RunDir,
@@ -237,7 +237,7 @@ class TrainingSession:
 
     def run_eval(self, step: int) -> dict[str, float]:
         row = evaluate(self.agent, self.eval_env, self.cfg.eval.episodes, self.eval_initial,
-                       self.cfg.eval.deterministic, self.method)
+                       self.cfg.eval.deterministic, self.method, success_bar=success_bar(self.task))
         row = {"step": float(step), **row, "wall_s": round(self.wall_elapsed(), 1)}
         self.run.append_eval(row)
         self.last_eval_step = step

@@ -13,9 +13,11 @@ from methods.base import (
     Episode,
     MethodInfo,
     MethodRegistry,
+    ReferenceSequence,
     RelaySpec,
     RewardMethod,
     Segment,
+    StateSignal,
     UpdateReport,
 )
 from methods.furl import Furl, FurlConfig
@@ -43,5 +45,5 @@ METHODS.register("furl", Furl, config=FurlConfig, title="FuRL",
                              "relay RL")
 
 
-__all__ = ["METHODS", "AgentSpec", "BatchReward", "Episode", "MethodInfo", "RelaySpec", "RewardMethod", "Segment",
-           "UpdateReport"]
+__all__ = ["METHODS", "AgentSpec", "BatchReward", "Episode", "MethodInfo", "ReferenceSequence", "RelaySpec",
+           "RewardMethod", "Segment", "StateSignal", "UpdateReport"]

@@ -130,6 +130,32 @@ class RelaySpec:
     """Seed of its agent, its buffer view's sampler and its noise."""
 
 
+@dataclass(frozen=True)
+class StateSignal:
+    """A per-state quantity a method learns besides its reward (MVR: the relevance f), for ``harness analyze``."""
+
+    symbol: str
+    """Its symbol in the method's paper (``f``); tables write it with the method's title, ``f^MVR``."""
+    title: str
+    """What it is, for table rows (``Learned relevance``)."""
+    values: np.ndarray
+    """float32[B], one per state asked for."""
+
+
+@dataclass(frozen=True)
+class ReferenceSequence:
+    """A state sequence a method compares states against (MVR's D_ref member), for ``harness inspect``."""
+
+    states: np.ndarray
+    """float32[T, obs_dim] in time order: observations only (the method keeps no physics states)."""
+    score: float
+    """Its video-text similarity (aggregated over the views it was seen from)."""
+    episode_index: int = -1
+    """The training episode it was cut from (-1: unknown); ``recordings/episode_<index>.mcap`` when recorded."""
+    start: int = 0
+    """Its first step inside that episode."""
+
+
 FRAME_ALIGNS = ("start", "middle", "center")
 """Where each of a clip's n frames sits in its bin of length L/n: its first step (MVR's code, InternVideo's
 ``frames2tensor`` demo, RoboCLIP's every-4th), InternVideo's evaluation ``'middle'`` ((first + last) // 2),
@@ -221,6 +247,19 @@ class RewardMethod(ABC):
     def diagnostics(self) -> dict[str, float]:
         """Scalars for logs and eval rows (e.g. r_VLM statistics)."""
         return {}
+
+    # --- analysis hooks (``harness analyze`` / ``inspect``): read-only views of what the method has learned ---
+    def camera_views(self) -> list[str]:
+        """Every view this method films from (`wants_render` picks among them per episode); [] without a backbone."""
+        return []
+
+    def state_signals(self, states: np.ndarray) -> list[StateSignal]:
+        """Named per-state quantities it learns besides `reward` for states float32[B, obs_dim]; [] by default."""
+        return []
+
+    def reference_sequences(self) -> list[ReferenceSequence]:
+        """The state sequences its reward compares against (MVR's D_ref), best first; [] by default."""
+        return []
 
 
 AgentRule = Callable[[str | None, Any, int], AgentSpec | None]

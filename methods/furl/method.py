@@ -146,6 +146,9 @@ class Furl(RewardMethod):
         return self.schedule is not None and self.schedule.active
 
     # --- data ---
+    def camera_views(self) -> list[str]:
+        return [self.view]
+
     def wants_render(self, episode: Episode) -> list[str] | None:
         return None if episode.index % self.config.render_every else [self.view]
 

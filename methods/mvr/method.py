@@ -11,7 +11,7 @@ import torch
 
 from core.config import ConfigError
 from core.devices import select_device
-from methods.base import Episode, RewardMethod, Segment, UpdateReport
+from methods.base import Episode, ReferenceSequence, RewardMethod, Segment, StateSignal, UpdateReport
 from methods.common import load_torch_state, pearson, torch_state
 from methods.mvr.data import ReferenceSet, SegmentDataset
 from methods.mvr.relevance import NumpyRelevance, RelevanceModel
@@ -19,6 +19,8 @@ from methods.mvr.reward import TabulatedReward
 from methods.mvr.trainer import FitSettings, fit
 
 AZIMUTHS = (0, 90, 180, 270)
+SEQ_EPISODE = 1_000_000
+"""A segment's sequence id is ``episode_index * SEQ_EPISODE + start`` (D and D_ref keep it)."""
 MVR_VARIANTS = (
     "no-reg", "no-reference", "direct", "clip", "views-1", "views-2", "views-3", "views-4",
     *(f"view-{a}" for a in AZIMUTHS), "all-view", "attention", "vlm-only", "sparse", "hand-camera", "no-reg-sparse",
@@ -133,6 +135,22 @@ class MVR(RewardMethod):
         assert self.table is not None
         return self.table(f)
 
+    # --- analysis hooks ---
+    def camera_views(self) -> list[str]:
+        return list(self.views)
+
+    def state_signals(self, states: np.ndarray) -> list[StateSignal]:
+        """The learned relevance f(s) (eq. 2; zeros before the first fit)."""
+        return [StateSignal("f", "Learned relevance", self.relevance(np.asarray(states, np.float32)))]
+
+    def reference_sequences(self) -> list[ReferenceSequence]:
+        """D_ref's members, best first (observations only: D keeps no physics states)."""
+        ref = self.reference
+        if ref.states is None:
+            return []
+        return [ReferenceSequence(ref.states[i], float(ref.scores[i]), int(ref.seq[i] // SEQ_EPISODE),
+                                  int(ref.seq[i] % SEQ_EPISODE)) for i in range(len(ref))]
+
     # --- data ---
     def wants_render(self, episode: Episode) -> list[str] | None:
         if episode.index % self.config.render_every:
@@ -154,7 +172,7 @@ class MVR(RewardMethod):
         if not segments:
             return
         states = np.stack([s.states for s in segments])
-        seq = np.array([s.episode_index * 1_000_000 + s.start for s in segments], np.int64)
+        seq = np.array([s.episode_index * SEQ_EPISODE + s.start for s in segments], np.int64)
         view_ids = np.array([self.views.index(s.view) if s.view in self.views else -1 for s in segments])
         self.dataset.add(states, view_ids, np.stack([s.embedding for s in segments]),
                          np.array([s.score for s in segments], np.float32), seq)

@@ -113,6 +113,9 @@ class RoboClip(RewardMethod):
     def reward(self, states: np.ndarray) -> np.ndarray:
         return np.zeros(len(states), np.float32)
 
+    def camera_views(self) -> list[str]:
+        return [self.view]
+
     def wants_render(self, episode: Episode) -> list[str] | None:
         return None if episode.index % self.config.render_every else [self.view]
 

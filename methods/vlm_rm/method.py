@@ -85,6 +85,9 @@ class VlmRm(RewardMethod):
         return self.f(states)[:, 0]
 
     # --- data ---
+    def camera_views(self) -> list[str]:
+        return [self.view]
+
     def wants_render(self, episode: Episode) -> list[str] | None:
         return None if episode.index % self.config.render_every else [self.view]
 

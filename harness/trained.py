@@ -1,0 +1,157 @@
+"""A trained run loaded for reading (``harness analyze``, ``inspect``): config, task, checkpoint, policy, method.
+
+Nothing in the run directory is written or locked. The agent is rebuilt from the run's config (with a replay
+buffer of a few transitions: its contents are not needed) and its parameters and the method's state are loaded
+from a verified checkpoint, the newest intact one unless another is named. Rollouts follow the evaluation
+protocol (`harness.evaluation.rollouts`): the eval env seeded ``seed + eval.seed_offset``, restored to its
+initial snapshot, the run's ``eval.deterministic`` policy; so the first ``eval.episodes`` rollouts are the
+episodes of the run's evaluations.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import tasks as task_registry
+from core.config import ConfigError
+from core.state_io import load_tree
+from harness import agents as agent_lib
+from harness.config import RunConfig, from_dict
+from harness.envs import TrackedEnv
+from harness.evaluation import Rollout, rollouts, success_bar
+from harness.runs import (
+    CHECKPOINT_DIRS,
+    CheckpointDamaged,
+    RunDir,
+    RunDirError,
+    column_name,
+    config_digest,
+    read_json,
+    select_checkpoint,
+    verify_checkpoint,
+)
+from harness.training import build_method, make_env_fn
+from harness.video import VideoScorer
+from methods.base import RewardMethod
+from tasks.base import TaskSpec
+
+Log = Callable[[str], Any]
+
+
+@dataclass
+class TrainedRun:
+    """A run's config, task, policy and method as one checkpoint left them."""
+
+    path: Path
+    cfg: RunConfig
+    task: TaskSpec
+    method: RewardMethod
+    agent: Any
+    checkpoint: Path
+    step: int
+    """The env step the checkpoint was written at."""
+    scorer: VideoScorer | None
+    """The run's backbone behind a scorer (None: the method has no backbone)."""
+    eval_env: TrackedEnv
+    eval_initial: dict[str, Any]
+
+    @property
+    def label(self) -> str:
+        """``suite/task method[/column] seed k``."""
+        column = column_name(self.cfg.variant, self.cfg.label)
+        return f"{self.task.key} {self.cfg.method}{'/' + column if column else ''} seed {self.cfg.seed}"
+
+    @property
+    def method_title(self) -> str:
+        return self.cfg.method_info.title
+
+    @property
+    def success_bar(self) -> float | None:
+        return success_bar(self.task)
+
+    def rollouts(self, episodes: int) -> Iterator[Rollout]:
+        """``episodes`` episodes of the run's evaluation protocol, with physics states when the env records them."""
+        return rollouts(self.agent, self.eval_env, episodes, self.eval_initial, self.cfg.eval.deterministic)
+
+    def close(self) -> None:
+        self.eval_env.close()
+        if (env := self.agent.get_env()) is not None:
+            env.close()
+        if self.scorer is not None:
+            self.scorer.close()
+
+
+def find_checkpoint(run: RunDir, digest: str, checkpoint: str | None, log: Log) -> tuple[Path, dict[str, Any]]:
+    """The checkpoint to read: ``checkpoint`` (a folder name in the run, or a path), else the newest intact one."""
+    if checkpoint is None:
+        chosen = select_checkpoint(run, digest, log)
+        if chosen is None:
+            raise RunDirError(f"{run.path} has no checkpoint yet (no {CHECKPOINT_DIRS[0]}/): train it first")
+        return chosen
+    path = run.path / checkpoint if (run.path / checkpoint).is_dir() else Path(checkpoint)
+    if not path.is_dir():
+        raise RunDirError(f"--checkpoint {checkpoint}: no such checkpoint folder (in {run.path}: "
+                          f"{', '.join(n for n in CHECKPOINT_DIRS if (run.path / n).is_dir()) or 'none'})")
+    try:
+        state = verify_checkpoint(path)
+    except CheckpointDamaged as err:
+        raise RunDirError(f"--checkpoint {checkpoint}: {err}") from None
+    if state.get("config_digest") != digest:
+        raise RunDirError(f"--checkpoint {checkpoint} was written by another config than {run.path}'s config.json")
+    return path, state
+
+
+def load_trained(path: Path, checkpoint: str | None = None, *, record_physics: bool | None = None,
+                 require_backbone: bool = False, log: Log = print) -> TrainedRun:
+    """Load run directory ``path`` at a checkpoint (see the module docstring); one-line RunDirErrors for bad input.
+
+    ``record_physics``: whether rollouts carry physics states (default: when the method renders);
+    ``require_backbone``: fail (before reading the checkpoint) when the method has no backbone."""
+    path = Path(path)
+    run = RunDir(path)
+    if not path.is_dir():
+        raise RunDirError(f"{path} does not exist")
+    if not run.config_path.is_file():
+        raise RunDirError(f"{path} is not a run directory (it has no config.json)")
+    try:
+        cfg = from_dict(read_json(run.config_path))
+    except ConfigError as err:
+        raise RunDirError(f"{run.config_path} does not load as a run config: {err}") from None
+    task = task_registry.get_task(cfg.suite, cfg.task).configured(cfg.env)
+    method = build_method(cfg, task)
+    if require_backbone and method.backbone is None:
+        raise RunDirError(f"{path}: method {cfg.method!r} has no backbone, so there is no VLM signal to analyze")
+    ckpt, state = find_checkpoint(run, config_digest(cfg), checkpoint, log)
+    record = method.needs_physics if record_physics is None else record_physics
+    eval_env = make_env_fn(task, cfg.seed + cfg.eval.seed_offset, record, False)()
+    eval_initial = eval_env.snapshot()  # as a training session takes it: before anything touches the env
+    scorer = None
+    try:
+        if method.backbone is not None:
+            model, _ = task.handles(eval_env)
+            scorer = VideoScorer(cfg, task, method.backbone, model, length=method.segment_length,
+                                 stride=method.segment_stride, options=method.backbone_options,
+                                 align=method.frame_align)
+        method.setup(scorer.backbone.encode_text if scorer is not None else None)
+        # the policy's networks do not depend on the buffer or the number of envs: a tiny buffer, one env
+        agent_cfg = replace(cfg.agent, buffer_size=min(cfg.agent.buffer_size, max(cfg.agent.batch_size, 16)))
+        agent = agent_lib.build_agent(agent_cfg, DummyVecEnv([make_env_fn(task, cfg.seed, False, False)]),
+                                      cfg.seed, cfg.steps or 0, cfg.env.n_envs, spec=agent_lib.agent_spec(cfg))
+        try:
+            agent_lib.load_agent_state(agent, ckpt / "agent.bin")
+            method.load_state_dict(load_tree(ckpt / "method"))
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
+            raise RunDirError(f"checkpoint {ckpt} does not load into the run's agent and method "
+                              f"({type(err).__name__}: {err})") from None
+    except BaseException:
+        eval_env.close()
+        if scorer is not None:
+            scorer.close()
+        raise
+    return TrainedRun(path, cfg, task, method, agent, ckpt, int(state["step"]), scorer, eval_env, eval_initial)
