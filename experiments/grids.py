@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 __all__ = ["ABLATION_TASKS", "CW10_SEEDS", "GRIDS", "HUMANOID_SEEDS", "HUMANOID_TABLE1_TASKS", "MAIN_METHODS",
-           "ORACLE_TASKS", "PAPER_GRID", "Block", "Grid"]
+           "ORACLE_TASKS", "PAPER_GRID", "SIMBA_AGENT", "Block", "Grid"]
 
 
 @dataclass(frozen=True)
@@ -72,6 +72,11 @@ def _cw10(methods: Sequence[str], variants: Sequence[str | None]) -> Block:
     return Block(suites=("cw10",), methods=tuple(methods), variants=tuple(variants), seeds=CW10_SEEDS)
 
 
+SIMBA_AGENT = "simba-sac"
+"""The agent of the Simba study (tab:simba_followup): the paper's Simba column is quoted from the SimBa publication
+(Lee et al.), whose agent is SAC on SimBa networks; pairing MVR with that same learner leaves the shaping term as
+the only difference between the two columns (``simba-tqc`` would change the learner as well)."""
+
 ORACLE_TASKS = ("window-close", "handle-press-side")
 """CW10 tasks of the oracle study, two that sparse TQC does not learn in 10^5 steps (issue 16)."""
 ORACLE_SEEDS = (0, 1, 2)
@@ -104,6 +109,9 @@ GRIDS: dict[str, Grid] = {g.name: g for g in (
     Grid("algorithms", "TQC and SAC, with and without MVR", (_abl(("task-only", "mvr"),
                                                                   axes=(("agent.name", ("tqc", "sac")),)),),
          "tab:mvr_sac_tqc_comparison_booktabs"),
+    Grid("simba", "Simba (SAC on SimBa networks, agent.name=simba-sac) and Simba+MVR on Stand, Run, Slide, "
+         "Sit_Hard (3 seeds)", (_abl(("task-only", "mvr"), axes=(("agent.name", (SIMBA_AGENT,)),)),),
+         "tab:simba_followup"),
     Grid("all-view", "TQC, MVR-ALL (four views per rollout) and MVR",
          (_abl(("task-only",)), _abl(variants=(None, "all-view"))), "tab:mvr_all_views_appendix"),
     Grid("reward-components", "Only r_VLM, full MVR and only r_task (TQC)",

@@ -1,31 +1,81 @@
-"""Agents built from config (SBX TQC/SAC, or SB3/sb3-contrib) and the shaped replay buffer.
+"""Agents built from config (SBX TQC/SAC/CrossQ with MLP or SimBa networks, or SB3/sb3-contrib) and the shaped
+replay buffer.
 
 The algorithm owns the training loop (SB3 style); the harness plugs in a callback and
 `ShapedReplayBuffer`, which keeps r_task beside the stored reward so the whole buffer can be
-relabeled in one vectorised pass when a reward model changes.
+relabeled in one vectorised pass when a reward model changes. `ObsNormalizer` is SimBa's running-statistics
+observation normalisation (``agent.normalize_obs``): the buffer keeps raw states, the networks see normalised ones.
 """
 
 from __future__ import annotations
 
 import io
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 from core.registry import Registry
 from harness.config import AgentConfig, RunConfig
 from methods.base import AgentSpec, BatchReward, RelaySpec
 
-AGENTS: Registry[str] = Registry("agent")
-AGENTS.register("tqc", "tqc", "Truncated Quantile Critics (the paper's agent): SBX/JAX, or sb3-contrib")
-AGENTS.register("sac", "sac", "Soft Actor-Critic (algorithms ablation): SBX/JAX, or SB3")
-AGENTS.register("ppo", "ppo", "PPO (SB3): only for a method variant whose registration asks for it (AgentSpec)")
+
+@dataclass(frozen=True)
+class AgentKind:
+    """What an ``agent.name`` builds: the algorithm and the SBX policy alias of its networks."""
+
+    algo: str
+    """``tqc``, ``sac``, ``crossq`` or ``ppo``."""
+    policy: str = "MlpPolicy"
+    """``MlpPolicy`` or ``SimbaPolicy`` (SBX's residual SimBa networks)."""
+
+
+AGENTS: Registry[AgentKind] = Registry("agent")
+AGENTS.register("tqc", AgentKind("tqc"), "Truncated Quantile Critics (the paper's agent): SBX/JAX, or sb3-contrib")
+AGENTS.register("sac", AgentKind("sac"), "Soft Actor-Critic (algorithms ablation): SBX/JAX, or SB3")
+AGENTS.register("simba-tqc", AgentKind("tqc", "SimbaPolicy"),
+                "TQC on SimBa residual networks with SimBa's settings (RSNorm, AdamW, UTD 2): SBX")
+AGENTS.register("simba-sac", AgentKind("sac", "SimbaPolicy"),
+                "SimBa as published (Lee et al. 2024): SAC on SimBa networks, RSNorm, AdamW; grid simba: SBX")
+AGENTS.register("crossq", AgentKind("crossq"),
+                "CrossQ (Bhatt et al. 2024): SAC without target networks, batch renorm, 2048-wide critics: SBX")
+AGENTS.register("simba-crossq", AgentKind("crossq", "SimbaPolicy"),
+                "CrossQ on SimBa residual networks (batch renorm inside the blocks), AdamW: SBX")
+AGENTS.register("ppo", AgentKind("ppo"),
+                "PPO (SB3): only for a method variant whose registration asks for it (AgentSpec)")
 
 RELABEL_CHUNK = 1 << 16
+
+
+class ObsNormalizer(RunningMeanStd):
+    """SimBa's RSNorm: running mean and variance of every stored observation; ``(x - mean) / sqrt(var + 1e-8)``.
+
+    Updated once per vector-env step with the states the buffer stores (s_t of every env), used for acting,
+    evaluation and every sampled batch; float64 statistics, float32 results.
+    """
+
+    EPS = 1e-8
+
+    def __init__(self, dim: int) -> None:
+        super().__init__(shape=(dim,))
+
+    def normalize(self, obs: Any) -> np.ndarray:
+        return ((np.asarray(obs, np.float64) - self.mean) / np.sqrt(self.var + self.EPS)).astype(np.float32)
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        return {"mean": self.mean.copy(), "var": self.var.copy(), "count": np.asarray(self.count, np.float64)}
+
+    def load_state_arrays(self, arrays: dict[str, Any]) -> None:
+        mean = np.asarray(arrays["mean"], np.float64)
+        if mean.shape != self.mean.shape:
+            raise ValueError(f"observation statistics have shape {mean.shape}, this agent's {self.mean.shape}")
+        self.mean, self.var = mean, np.asarray(arrays["var"], np.float64)
+        self.count = float(np.asarray(arrays["count"]))
 
 
 class ShapedReplayBuffer(ReplayBuffer):
@@ -36,7 +86,9 @@ class ShapedReplayBuffer(ReplayBuffer):
     (``info["success"]``). `relabel` recomputes every stored reward with `harness.shaping.shaped_reward`
     from the parts. ``batch_reward``, when set, replaces the stored reward of every sampled batch.
     Observations are stored as float32 (what the networks consume anyway), halving memory; sampling uses
-    the buffer's own seeded generator so checkpoints capture it.
+    the buffer's own seeded generator so checkpoints capture it. With ``obs_norm`` (SimBa's RSNorm) every stored
+    state updates it and sampled batches carry normalised observations; stored states, relabeling and
+    ``batch_reward`` stay raw.
     """
 
     def __init__(self, buffer_size: int, observation_space: spaces.Space, action_space: spaces.Space,
@@ -52,6 +104,7 @@ class ShapedReplayBuffer(ReplayBuffer):
         self.bonus = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
         self.successes = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
         self.batch_reward: BatchReward | None = None
+        self.obs_norm: ObsNormalizer | None = None
         self.rng = np.random.default_rng(seed)
         self._staged: tuple[np.ndarray, np.ndarray | None] | None = None
 
@@ -62,6 +115,8 @@ class ShapedReplayBuffer(ReplayBuffer):
     def add(self, obs: np.ndarray, next_obs: np.ndarray, action: np.ndarray, reward: np.ndarray,
             done: np.ndarray, infos: list[dict[str, Any]]) -> None:
         pos = self.pos
+        if self.obs_norm is not None:
+            self.obs_norm.update(np.asarray(obs, np.float64).reshape(self.n_envs, -1))
         super().add(obs, next_obs, action, reward, done, infos)
         if self._staged is None:
             self.task_rewards[pos] = reward
@@ -74,11 +129,12 @@ class ShapedReplayBuffer(ReplayBuffer):
         self.successes[pos] = [info.get("success", 0.0) for info in infos]
 
     def sample(self, batch_size: int, env: Any = None) -> Any:
-        return self.sample_with(self.rng, batch_size, env, self.batch_reward)
+        return self.sample_with(self.rng, batch_size, env, self.batch_reward, self.obs_norm)
 
     def sample_with(self, rng: np.random.Generator, batch_size: int, env: Any = None,
-                    batch_reward: BatchReward | None = None) -> Any:
-        """A batch drawn with ``rng``, its rewards from ``batch_reward`` (None: the stored rewards)."""
+                    batch_reward: BatchReward | None = None, obs_norm: ObsNormalizer | None = None) -> Any:
+        """A batch drawn with ``rng``, its rewards from ``batch_reward`` (None: the stored rewards), its
+        observations normalised by ``obs_norm`` (None: raw)."""
         if not self.optimize_memory_usage:
             upper = self.buffer_size if self.full else self.pos
             inds = rng.integers(0, upper, size=batch_size)
@@ -86,13 +142,21 @@ class ShapedReplayBuffer(ReplayBuffer):
             inds = (rng.integers(1, self.buffer_size, size=batch_size) + self.pos) % self.buffer_size
         else:
             inds = rng.integers(0, self.pos, size=batch_size)
-        return self._samples_at(inds, env, rng, batch_reward)
+        return self._samples_at(inds, env, rng, batch_reward, obs_norm)
 
     def _get_samples(self, batch_inds: np.ndarray, env: Any = None) -> Any:
-        return self._samples_at(batch_inds, env, self.rng, self.batch_reward)
+        return self._samples_at(batch_inds, env, self.rng, self.batch_reward, self.obs_norm)
 
     def _samples_at(self, batch_inds: np.ndarray, env: Any, rng: np.random.Generator,
-                    batch_reward: BatchReward | None) -> Any:
+                    batch_reward: BatchReward | None, obs_norm: ObsNormalizer | None = None) -> Any:
+        samples = self._raw_samples_at(batch_inds, env, rng, batch_reward)
+        if obs_norm is None:
+            return samples
+        return samples._replace(observations=self.to_torch(obs_norm.normalize(samples.observations.numpy())),
+                                next_observations=self.to_torch(obs_norm.normalize(samples.next_observations.numpy())))
+
+    def _raw_samples_at(self, batch_inds: np.ndarray, env: Any, rng: np.random.Generator,
+                        batch_reward: BatchReward | None) -> Any:
         # SB3 draws the env column from the global generator; draw it from ours instead.
         seed = int(rng.integers(2**31))
         state = np.random.get_state()
@@ -113,9 +177,10 @@ class ShapedReplayBuffer(ReplayBuffer):
                          self.successes[batch_inds, env_inds])
         return samples._replace(rewards=self.to_torch(np.asarray(r, np.float32).reshape(-1, 1)))
 
-    def view(self, batch_reward: BatchReward | None, seed: int) -> ReplayBufferView:
-        """The same transitions sampled with another reward and generator (FuRL's relay agent)."""
-        return ReplayBufferView(self, batch_reward, seed)
+    def view(self, batch_reward: BatchReward | None, seed: int,
+             obs_norm: ObsNormalizer | None = None) -> ReplayBufferView:
+        """The same transitions sampled with another reward, generator and normaliser (FuRL's relay agent)."""
+        return ReplayBufferView(self, batch_reward, seed, obs_norm)
 
     @property
     def n_stored(self) -> int:
@@ -175,12 +240,13 @@ class ReplayBufferView:
     Everything but ``sample`` reads through to the shared buffer, so both agents learn from one buffer.
     """
 
-    def __init__(self, base: ShapedReplayBuffer, batch_reward: BatchReward | None, seed: int) -> None:
-        self.base, self.batch_reward = base, batch_reward
+    def __init__(self, base: ShapedReplayBuffer, batch_reward: BatchReward | None, seed: int,
+                 obs_norm: ObsNormalizer | None = None) -> None:
+        self.base, self.batch_reward, self.obs_norm = base, batch_reward, obs_norm
         self.rng = np.random.default_rng(seed)
 
     def sample(self, batch_size: int, env: Any = None) -> Any:
-        return self.base.sample_with(self.rng, batch_size, env, self.batch_reward)
+        return self.base.sample_with(self.rng, batch_size, env, self.batch_reward, self.obs_norm)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.base, name)
@@ -219,13 +285,15 @@ def rollout_transitions(cfg: RunConfig) -> int:
 
 
 def build_agent(cfg: AgentConfig, env: Any, seed: int, total_steps: int, n_envs: int, verbose: int = 0,
-                spec: AgentSpec | None = None) -> Any:
-    """An SBX or SB3 TQC/SAC on ``env`` with the paper's hyperparameters and a ShapedReplayBuffer.
+                spec: AgentSpec | None = None, obs_norm: ObsNormalizer | None = None) -> Any:
+    """The SBX (or SB3) agent of ``cfg.name`` on ``env`` with the config's hyperparameters and a ShapedReplayBuffer.
 
-    With a ``spec`` asking for ``ppo`` (a method variant's `AgentSpec`) it builds SB3's PPO with the spec's
-    options instead: on-policy, no replay buffer; of the agent section only ``gamma`` applies.
+    SimBa agents use SBX's ``SimbaPolicy`` of their algorithm; ``agent.normalize_obs`` attaches an `ObsNormalizer`
+    (``obs_norm``: share one, a relay agent's). With a ``spec`` asking for ``ppo`` (a method variant's `AgentSpec`)
+    it builds SB3's PPO with the spec's options instead: on-policy, no replay buffer; of the agent section only
+    ``gamma`` applies.
     """
-    AGENTS.get(cfg.name)
+    kind = AGENTS.get(cfg.name)
     if spec is not None:
         AGENTS.get(spec.kind)
         if spec.kind != "ppo":
@@ -238,7 +306,6 @@ def build_agent(cfg: AgentConfig, env: Any, seed: int, total_steps: int, n_envs:
         buffer_size=cfg.buffer_size,
         learning_starts=cfg.learning_starts,
         batch_size=cfg.batch_size,
-        tau=cfg.tau,
         gamma=cfg.gamma,
         train_freq=cfg.train_every // n_envs,
         gradient_steps=cfg.gradient_steps,
@@ -250,21 +317,86 @@ def build_agent(cfg: AgentConfig, env: Any, seed: int, total_steps: int, n_envs:
         seed=seed,
         verbose=verbose,
     )
-    policy_kwargs: dict[str, Any] = {"net_arch": list(cfg.net_arch)}
-    if cfg.name == "tqc":
+    if kind.algo != "crossq":  # CrossQ has no target networks
+        kwargs["tau"] = cfg.tau
+    if cfg.target_entropy_scale != 1.0:
+        kwargs["target_entropy"] = -cfg.target_entropy_scale * float(np.prod(env.action_space.shape))
+    actor = list(cfg.net_arch)
+    net_arch: Any = {"pi": actor, "qf": list(cfg.critic_net_arch)} if cfg.critic_net_arch else actor
+    policy_kwargs: dict[str, Any] = {"net_arch": net_arch}
+    if kind.algo == "tqc":
         kwargs["top_quantiles_to_drop_per_net"] = cfg.top_quantiles_to_drop_per_net
         policy_kwargs["n_quantiles"] = cfg.n_quantiles
     if cfg.backend == "sbx":
         import sbx
 
-        algo = sbx.TQC if cfg.name == "tqc" else sbx.SAC
+        algo = {"tqc": sbx.TQC, "sac": sbx.SAC, "crossq": sbx.CrossQ}[kind.algo]
+        kwargs["policy_delay"] = cfg.policy_delay
+        policy_kwargs.update(_sbx_optimizer(cfg, kind))
     else:
-        if cfg.name == "tqc":
+        if kind.policy != "MlpPolicy" or kind.algo == "crossq":
+            raise ValueError(f"agent.name={cfg.name} needs agent.backend=sbx")
+        if kind.algo == "tqc":
             from sb3_contrib import TQC as algo  # noqa: N811
         else:
             from stable_baselines3 import SAC as algo  # noqa: N811
         kwargs["device"] = "cpu"
-    return algo("MlpPolicy", env, policy_kwargs=policy_kwargs, **kwargs)
+        policy_kwargs.update(_torch_optimizer(cfg))
+    model = algo(kind.policy, env, policy_kwargs=policy_kwargs, **kwargs)
+    if cfg.normalize_obs:
+        if cfg.backend != "sbx":
+            raise ValueError("agent.normalize_obs needs agent.backend=sbx")
+        _attach_obs_norm(model, obs_norm or ObsNormalizer(int(np.prod(env.observation_space.shape))))
+    return model
+
+
+def _sbx_optimizer(cfg: AgentConfig, kind: AgentKind) -> dict[str, Any]:
+    """SBX policy kwargs of the actor/critic optimiser: none for the paper's Adam (SBX's own default); else
+    Adam or AdamW (``weight_decay`` > 0) with ``adam_beta1``, always explicit for SimBa (SBX: AdamW, decay 1e-4) and
+    CrossQ (SBX: beta1 0.5) policies, so the config's values are the ones used."""
+    plain = kind.policy == "MlpPolicy" and kind.algo != "crossq"
+    if plain and cfg.weight_decay == 0.0 and cfg.adam_beta1 == 0.9:
+        return {}
+    import optax
+
+    opt_kwargs: dict[str, Any] = {"b1": cfg.adam_beta1}
+    if cfg.weight_decay > 0.0:
+        opt_kwargs["weight_decay"] = cfg.weight_decay
+    return {"optimizer_class": optax.adamw if cfg.weight_decay > 0.0 else optax.adam, "optimizer_kwargs": opt_kwargs}
+
+
+def _torch_optimizer(cfg: AgentConfig) -> dict[str, Any]:
+    """SB3 policy kwargs of the optimiser: none for Adam with beta1 0.9, else Adam/AdamW with the config's values."""
+    if cfg.weight_decay == 0.0 and cfg.adam_beta1 == 0.9:
+        return {}
+    import torch
+
+    opt_kwargs: dict[str, Any] = {"betas": (cfg.adam_beta1, 0.999)}
+    if cfg.weight_decay > 0.0:
+        opt_kwargs["weight_decay"] = cfg.weight_decay
+    return {"optimizer_class": torch.optim.AdamW if cfg.weight_decay > 0.0 else torch.optim.Adam,
+            "optimizer_kwargs": opt_kwargs}
+
+
+def _attach_obs_norm(model: Any, norm: ObsNormalizer) -> None:
+    """Route the agent's observations through ``norm``: its buffer's samples, and its policy's actions (acting and
+    evaluation both call ``policy._predict``); the buffer updates ``norm`` with every stored state."""
+    model.obs_norm = norm
+    buffer = getattr(model, "replay_buffer", None)
+    if isinstance(buffer, ShapedReplayBuffer):
+        buffer.obs_norm = norm
+    policy = model.policy
+    raw_predict = policy._predict
+
+    def _predict(observation: np.ndarray, deterministic: bool = False) -> Any:
+        return raw_predict(norm.normalize(observation), deterministic=deterministic)
+
+    policy._predict = _predict
+
+
+def obs_normalizer(model: Any) -> ObsNormalizer | None:
+    """The agent's observation normaliser (``agent.normalize_obs``), or None."""
+    return getattr(model, "obs_norm", None)
 
 
 # --- agent state: network/optimiser parameters and RNG keys, without pickle ------------------------
@@ -309,6 +441,9 @@ def agent_state_bytes(model: Any, policy_keys: dict[str, np.ndarray] | None = No
         }
         if policy_keys:
             payload["keys"].update(policy_keys)
+        norm = obs_normalizer(model)
+        if norm is not None:
+            payload["obs_norm"] = norm.state_arrays()
         return bytes(serialization.msgpack_serialize(payload))
     import torch
 
@@ -342,6 +477,11 @@ def load_agent_state_bytes(model: Any, data: bytes, where: str = "agent state") 
         model.key = jnp.asarray(keys["model.key"])
         model.policy.key = jnp.asarray(keys["policy.key"])
         model.policy.noise_key = jnp.asarray(keys["policy.noise_key"])
+        norm = obs_normalizer(model)
+        if norm is not None:
+            if "obs_norm" not in payload:
+                raise ValueError(f"agent checkpoint {where} lacks the observation statistics of agent.normalize_obs")
+            norm.load_state_arrays(payload["obs_norm"])
         return
     import torch
 
@@ -401,23 +541,39 @@ def set_loop_state(agent: Any, state: dict[str, Any], step: int, obs: np.ndarray
 # --- a second agent on the same buffer (a method's `RelaySpec`: FuRL's relay RL) ---------------------------
 
 
+def relay_config(cfg: AgentConfig, overrides: dict[str, Any]) -> AgentConfig:
+    """The relay agent's section: the main agent's, with what the main agent's preset (`AGENT_PRESETS`) set back at
+    the defaults (a relay is the spec's plain agent whatever the main one is), then the spec's ``overrides``."""
+    from dataclasses import replace
+
+    from harness.config import AGENT_PRESETS
+
+    plain = AgentConfig()
+    reset = {k: getattr(plain, k) for k in AGENT_PRESETS.get(cfg.name, {})}
+    return replace(cfg, **{**reset, **overrides})
+
+
 class RelayAgent:
     """The second agent a `RelaySpec` asks for: acts for the envs ``spec.acting`` names, learns from a view of
     the main agent's buffer with ``spec.batch_reward``, at the main agent's cadence while ``spec.active()``."""
 
     def __init__(self, main: Any, cfg: AgentConfig, spec: RelaySpec, total_steps: int, n_envs: int) -> None:
-        from dataclasses import replace
-
         from stable_baselines3.common.logger import Logger
 
         if not isinstance(getattr(main, "replay_buffer", None), ShapedReplayBuffer):
             raise ValueError("a relay agent needs an off-policy main agent with the harness's replay buffer "
-                             "(agent.name tqc or sac)")
+                             f"(agent.name one of {', '.join(n for n in AGENTS.names() if n != 'ppo')})")
         self.main, self.spec = main, spec
         self.gradient_steps, self.batch_size = cfg.gradient_steps, cfg.batch_size
-        self.agent = build_agent(replace(cfg, **spec.agent_overrides), main.get_env(), spec.seed, total_steps, n_envs)
+        relay_cfg = relay_config(cfg, spec.agent_overrides)
+        if relay_cfg.normalize_obs and obs_normalizer(main) is None:
+            raise ValueError("the relay agent normalises observations (agent.normalize_obs) but the main agent does "
+                             "not: they would see different states")
+        self.agent = build_agent(relay_cfg, main.get_env(), spec.seed, total_steps, n_envs,
+                                 obs_norm=obs_normalizer(main))
         self.agent.set_logger(Logger(folder=None, output_formats=[]))
-        self.agent.replay_buffer = main.replay_buffer.view(spec.batch_reward, spec.seed)  # one buffer, own reward
+        # one buffer, own reward (and the main agent's statistics when the relay normalises too)
+        self.agent.replay_buffer = main.replay_buffer.view(spec.batch_reward, spec.seed, obs_normalizer(self.agent))
         self.noise_rng = np.random.default_rng([spec.seed, 0x52454C])
         self._install_hook()
 

@@ -15,7 +15,7 @@ from core.config import ConfigError, parse_set_args, to_dict, writable_dir
 from core.registry import UnknownNameError
 from harness.backbones.checkpoint import WeightsFileError
 from harness.backbones.weights import MissingWeightsError, one_line
-from harness.config import all_keys, resolve_config
+from harness.config import AGENT_NAMES, all_keys, resolve_config
 from harness.runs import RunDirError
 
 LIST_KINDS = ("suites", "tasks", "methods", "variants", "agents", "backbones")
@@ -80,7 +80,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--steps", type=int, default=None, help="total environment steps (default: the budget's)")
     run.add_argument("--budget", choices=("paper", "smoke", "custom"), default=None,
                      help="paper: the task's paper budget; smoke: a few thousand steps")
-    run.add_argument("--agent", choices=("tqc", "sac"), default=None, help="agent (default tqc)")
+    run.add_argument("--agent", choices=AGENT_NAMES, default=None,
+                     help="agent (default tqc; harness list agents)")
     run.add_argument("--backend", choices=("sbx", "sb3"), default=None, help="agent implementation (default sbx)")
     run.add_argument("--backbone", default=None, help="VLM backbone for VLM methods (harness list backbones)")
     run.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",

@@ -1,6 +1,7 @@
 """The run's configuration: the run sections, plus the section of the run's method from its registration.
 
-Resolution order (DESIGN.md): dataclass defaults <- budget preset <- config file <- ``--set key=value``.
+Resolution order (DESIGN.md): dataclass defaults <- agent preset (`AGENT_PRESETS`, by ``agent.name``) <- budget
+preset <- config file <- ``--set key=value``.
 Every field's one-line docstring is the text that ``harness config`` prints. The method's section
 (e.g. ``<section>.weight``) belongs to the method (``methods/<m>/config.py``, registered with it):
 `config_class` adds only the chosen method's section, so a run's config (and its id) holds what it uses.
@@ -36,10 +37,10 @@ from core.config import (
 from core.registry import UnknownNameError
 from methods import METHODS, MethodInfo
 
-__all__ = ["BUDGETS", "MAX_SEED", "MAX_STEPS", "SMOKE_PRESET", "AgentConfig", "CheckpointConfig", "ConfigError",
-           "EnvConfig", "EvalConfig", "LogConfig", "RenderConfig", "RunConfig", "VlmConfig", "all_keys",
-           "apply_overrides", "check_devices", "config_class", "default_config", "from_dict", "parse_view_bias",
-           "resolve_config", "to_dict"]
+__all__ = ["AGENT_NAMES", "AGENT_PRESETS", "BUDGETS", "MAX_SEED", "MAX_STEPS", "SMOKE_PRESET", "AgentConfig",
+           "CheckpointConfig", "ConfigError", "EnvConfig", "EvalConfig", "LogConfig", "RenderConfig", "RunConfig",
+           "VlmConfig", "all_keys", "apply_overrides", "check_devices", "config_class", "default_config",
+           "from_dict", "parse_view_bias", "resolve_config", "to_dict"]
 
 BUDGETS = ("paper", "smoke", "custom")
 MAX_STEPS = 10**9
@@ -48,34 +49,44 @@ MAX_SEED = 2**31 - 1
 """The largest run seed and eval seed offset: their sum (the eval env's seed) stays a valid numpy seed (< 2**32)."""
 
 
+AGENT_NAMES = ("tqc", "sac", "simba-tqc", "simba-sac", "crossq", "simba-crossq")
+"""``agent.name`` choices (``harness list agents`` describes them); ``ppo`` only comes from a method's AgentSpec."""
+SBX_ONLY_AGENTS = ("simba-tqc", "simba-sac", "crossq", "simba-crossq")
+"""Agents SBX has and SB3/sb3-contrib has not (SimBa networks, CrossQ)."""
+CONSTANT_LR_AGENTS = ("crossq", "simba-crossq")
+"""SBX's CrossQ builds its optimisers without ``inject_hyperparams``: the learning rate stays at its first value."""
+
+
 @dataclass(frozen=True)
 class AgentConfig:
-    """The off-policy agent (paper appendix, Table "Hyperparameters of MVR")."""
+    """The off-policy agent (paper appendix, Table "Hyperparameters of MVR"; other agents: `AGENT_PRESETS`)."""
 
     SECTION: ClassVar[str] = "agent"
 
-    name: Literal["tqc", "sac"] = "tqc"
-    """Algorithm: TQC (the paper's) or SAC (the algorithms ablation)."""
+    name: Literal["tqc", "sac", "simba-tqc", "simba-sac", "crossq", "simba-crossq"] = "tqc"
+    """Algorithm: TQC (the paper's), SAC, their SimBa-network versions, CrossQ or CrossQ with SimBa networks
+    (``harness list agents``); a name other than tqc/sac starts from its published settings (AGENT_PRESETS)."""
     backend: Literal["sbx", "sb3"] = "sbx"
-    """Implementation: SBX (JAX, the paper's) or SB3/sb3-contrib (PyTorch)."""
+    """Implementation: SBX (JAX, the paper's) or SB3/sb3-contrib (PyTorch; tqc and sac only)."""
     learning_rate_start: float = 6e-4
-    """Learning rate at the first step; decays linearly to ``learning_rate_end``."""
+    """Learning rate at the first step; decays linearly to ``learning_rate_end`` (SimBa: 1e-4 constant, Lee et al.
+    2024; CrossQ: 1e-3 constant, Bhatt et al. 2024)."""
     learning_rate_end: float = 5e-5
-    """Learning rate at the last step of the run."""
+    """Learning rate at the last step of the run (crossq agents: must equal ``learning_rate_start``)."""
     batch_size: int = 256
-    """Transitions per gradient step."""
+    """Transitions per gradient step (SimBa and CrossQ use 256 too)."""
     buffer_size: int = 1_000_000
     """Replay buffer capacity in transitions (all envs together)."""
     train_every: int = 16
     """Environment transitions (all envs together) between training phases; a multiple of n_envs."""
     gradient_steps: int = 16
-    """Gradient steps per training phase."""
+    """Gradient steps per training phase (simba agents: 32, SimBa's 2 updates per transition)."""
     tau: float = 0.01
-    """Polyak coefficient of the target networks."""
+    """Polyak coefficient of the target networks (simba agents: 0.005, SimBa; crossq agents have none)."""
     gamma: float = 0.99
     """Discount factor."""
     use_sde: bool = True
-    """Generalised state-dependent exploration (gSDE)."""
+    """Generalised state-dependent exploration (gSDE; off for the simba and crossq agents, as in their papers)."""
     sde_sample_freq: int = 4
     """Vector-env steps between gSDE noise resamples (SB3 semantics)."""
     n_quantiles: int = 50
@@ -83,27 +94,60 @@ class AgentConfig:
     top_quantiles_to_drop_per_net: int = 5
     """TQC quantiles dropped per network when forming the target."""
     net_arch: tuple[int, ...] = (256, 256, 256)
-    """Hidden layer widths of actor and critics."""
+    """Hidden layer widths of the actor, and of the critics unless ``critic_net_arch`` is set; simba agents: one
+    residual block per entry (SBX's SimbaResidualBlock, inner width 4x; SimBa's actor: 128, one block)."""
+    critic_net_arch: tuple[int, ...] = ()
+    """Hidden widths of each critic; empty: ``net_arch`` (SimBa: 512,512, two blocks of 512, Lee et al. 2024;
+    CrossQ: 2048,2048, Bhatt et al. 2024, where SBX's default is 1024,1024)."""
     learning_starts: int = 10_000
-    """Transitions collected with random actions before training starts."""
+    """Transitions collected with random actions before training starts (SimBa and CrossQ: 5000)."""
     ent_coef: str = "auto"
-    """Entropy coefficient: ``auto`` (learned) or a float as a string, e.g. ``0.1``."""
+    """Entropy coefficient: ``auto`` (learned from 1), ``auto_<init>`` (learned from init; SimBa: auto_0.01) or a
+    float as a string, e.g. ``0.1``."""
+    target_entropy_scale: float = 1.0
+    """Target entropy of the learned coefficient = -scale * action dimension (SAC's heuristic: 1; SimBa: 0.5)."""
+    weight_decay: float = 0.0
+    """Decoupled weight decay (AdamW) of actor and critic optimisers; 0: Adam, the paper's (SimBa: 1e-2)."""
+    adam_beta1: float = 0.9
+    """Adam/AdamW beta1 of actor and critic optimisers (beta2 0.999; CrossQ: 0.5, Bhatt et al. 2024)."""
+    policy_delay: int = 1
+    """Critic updates per actor update (CrossQ: 3, Bhatt et al. 2024; SBX only)."""
+    normalize_obs: bool = False
+    """Normalise the networks' observations by running mean and variance of the stored ones (SimBa's RSNorm; the
+    buffer, r_VLM and relabeling keep raw states; SBX only)."""
 
     def validate(self) -> None:
-        positive(self, "batch_size", "buffer_size", "train_every", "gradient_steps", "n_quantiles")
+        positive(self, "batch_size", "buffer_size", "train_every", "gradient_steps", "n_quantiles", "policy_delay")
         at_most(self, MAX_BATCH, "batch_size")
         at_most(self, MAX_SIZE, "buffer_size")
         at_most(self, MAX_STEPS, "train_every", "learning_starts")
-        at_most(self, 10_000, "gradient_steps")
+        at_most(self, 10_000, "gradient_steps", "policy_delay")
         at_most(self, 1_000, "n_quantiles")
         in_range(self, "tau", 0.0, 1.0, low_open=True)
         in_range(self, "gamma", 0.0, 1.0)
         in_range(self, "learning_rate_start", 0.0, 1.0, low_open=True)
         in_range(self, "learning_rate_end", 0.0, 1.0)
+        in_range(self, "target_entropy_scale", 0.0, 10.0, low_open=True)
+        in_range(self, "weight_decay", 0.0, 1.0)
+        if not 0.0 <= self.adam_beta1 < 1.0:
+            raise ConfigError(f"agent.adam_beta1 must be in [0, 1), got {self.adam_beta1}")
         if self.learning_rate_end > self.learning_rate_start:
             raise ConfigError(f"agent.learning_rate_end ({self.learning_rate_end:g}) must be <= "
                               f"agent.learning_rate_start ({self.learning_rate_start:g}): the rate decays from start "
                               "to end")
+        if self.name in CONSTANT_LR_AGENTS and self.learning_rate_end != self.learning_rate_start:
+            raise ConfigError(f"agent.name={self.name} keeps a constant learning rate (SBX's CrossQ has no schedule): "
+                              f"set agent.learning_rate_end={self.learning_rate_start:g} (= agent.learning_rate_start)")
+        if self.backend == "sb3":
+            if self.name in SBX_ONLY_AGENTS:
+                raise ConfigError(f"agent.name={self.name} needs agent.backend=sbx: SB3 and sb3-contrib have no SimBa "
+                                  "networks or CrossQ")
+            if self.policy_delay != 1:
+                raise ConfigError(f"agent.policy_delay={self.policy_delay} needs agent.backend=sbx: SB3's SAC and "
+                                  "sb3-contrib's TQC update the actor at every critic update")
+            if self.normalize_obs:
+                raise ConfigError("agent.normalize_obs=true needs agent.backend=sbx: the harness normalises the "
+                                  "observations of SBX agents only")
         if self.buffer_size < self.batch_size:
             raise ConfigError(f"agent.buffer_size ({self.buffer_size}) must be >= agent.batch_size "
                               f"({self.batch_size}): a batch is drawn from the buffer")
@@ -118,6 +162,8 @@ class AgentConfig:
                 f"got {self.top_quantiles_to_drop_per_net}"
             )
         layer_widths(self, "net_arch", "256,256,256")
+        if self.critic_net_arch:
+            layer_widths(self, "critic_net_arch", "512,512")
         if self.ent_coef != "auto":
             try:
                 value = float(self.ent_coef.removeprefix("auto_"))
@@ -125,6 +171,45 @@ class AgentConfig:
                 raise ConfigError(f"agent.ent_coef must be 'auto' or a positive float, got {self.ent_coef!r}") from None
             if not math.isfinite(value) or value <= 0:
                 raise ConfigError(f"agent.ent_coef must be a positive finite float, got {self.ent_coef!r}")
+
+
+_SIMBA: dict[str, Any] = {
+    # SimBa (Lee et al. 2024, "SimBa: Simplicity Bias for Scaling Up Parameters in Deep RL"), SAC with SimBa
+    # networks as published: SonyResearch/simba configs/agent/sac_simba.yaml, configs/base.yaml and
+    # configs/buffer/numpy_uniform.yaml (commit 4e83770b)
+    "learning_rate_start": 1e-4, "learning_rate_end": 1e-4,  # actor/critic_learning_rate 1e-4, no schedule
+    "weight_decay": 1e-2,                                     # actor/critic_weight_decay (AdamW)
+    "net_arch": (128,),                                       # actor_num_blocks 1, actor_hidden_dim 128
+    "critic_net_arch": (512, 512),                            # critic_num_blocks 2, critic_hidden_dim 512
+    "tau": 0.005,                                             # target_tau
+    "ent_coef": "auto_0.01",                                  # temp_initial_value 0.01
+    "target_entropy_scale": 0.5,                              # temp_target_entropy_coef -0.5
+    "gradient_steps": 32,                                     # updates_per_interaction_step 2 (x 16 transitions)
+    "learning_starts": 5_000,                                 # buffer min_length 5000
+    "normalize_obs": True,                                    # normalize_observation (RSNorm)
+    "use_sde": False,                                         # a Gaussian policy, no gSDE
+}
+_CROSSQ: dict[str, Any] = {
+    # CrossQ (Bhatt et al., ICLR 2024): the authors' adityab/CrossQ train.py, ``-algo crossq`` (commit 2811ad1e);
+    # no target networks and batch renormalisation (momentum 0.99) are SBX CrossQ's own defaults
+    "learning_rate_start": 1e-3, "learning_rate_end": 1e-3,  # -lr 1e-3, actor and critic
+    "adam_beta1": 0.5,                                        # adam_b1 0.5 (b2 0.999)
+    "policy_delay": 3,                                        # policy_delay 3
+    "net_arch": (256, 256),                                   # pi [256, 256]
+    "critic_net_arch": (2048, 2048),                          # qf [2048, 2048] ("wider critics")
+    "learning_starts": 5_000,                                 # -learning_starts 5000
+    "use_sde": False,                                         # utd 1 = our 16 gradient steps per 16 transitions
+}
+AGENT_PRESETS: dict[str, dict[str, Any]] = {
+    "simba-tqc": _SIMBA,
+    "simba-sac": _SIMBA,
+    "crossq": _CROSSQ,
+    # no published configuration: CrossQ's algorithm settings with SimBa's widths, blocks and weight decay
+    "simba-crossq": {**_CROSSQ, "net_arch": (128,), "critic_net_arch": (512, 512), "weight_decay": 1e-2},
+}
+"""The published settings an agent starts from (``agent.<field>`` values; tqc and sac: the dataclass defaults, the
+MVR paper's). Applied after the defaults and before the budget preset, the config file and ``--set``. The harness
+around the agent (``env.n_envs`` = 8, 16-transition rollouts, evaluation) stays the paper's for every agent."""
 
 
 @dataclass(frozen=True)
@@ -429,7 +514,7 @@ def apply_run_overrides(cfg: RunConfig, overrides: dict[str, Any]) -> RunConfig:
     return apply_overrides(cfg, overrides)
 
 
-# Budget presets: applied after the defaults, before the file and --set overrides.
+# Budget presets: applied after the defaults and the agent preset, before the file and --set overrides.
 SMOKE_PRESET: dict[str, Any] = {
     "steps": 4_000,
     "agent.learning_starts": 1_000,
@@ -442,7 +527,7 @@ SMOKE_PRESET: dict[str, Any] = {
 def resolve_config(
     overrides: dict[str, Any] | None = None, config_file: str | Path | None = None, paper_budget: int | None = None
 ) -> RunConfig:
-    """Defaults <- budget preset <- file <- overrides, validated. ``paper_budget`` fills ``steps``."""
+    """Defaults <- agent preset <- budget preset <- file <- overrides, validated. ``paper_budget`` fills ``steps``."""
     merged: dict[str, Any] = {}
     if config_file is not None:
         merged.update(load_config_file(config_file))
@@ -452,6 +537,9 @@ def resolve_config(
         cfg = default_config(method)
     except UnknownNameError as err:
         raise ConfigError(f"method={method!r}: {err}") from None
+    agent_name = merged.get("agent.name", cfg.agent.name)
+    if isinstance(agent_name, str) and agent_name in AGENT_PRESETS:  # a bad name fails below, listing the choices
+        cfg = apply_overrides(cfg, {f"agent.{k}": v for k, v in AGENT_PRESETS[agent_name].items()})
     budget = merged.get("budget", cfg.budget)
     if budget not in BUDGETS:
         raise ConfigError(f"budget={budget!r} is not valid; choose one of: {', '.join(BUDGETS)}")

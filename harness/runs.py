@@ -42,6 +42,12 @@ VERSIONED_PACKAGES = (
 )
 # Keys that may differ between the stored config and a rerun without it being a different run.
 NON_IDENTITY_KEYS = ("out", "log.", "env.h1_ankle_mesh")  # the mesh path: its sha256 is checked
+LATER_DEFAULTS: dict[str, Any] = {
+    "agent.critic_net_arch": [], "agent.target_entropy_scale": 1.0, "agent.weight_decay": 0.0,
+    "agent.adam_beta1": 0.9, "agent.policy_delay": 1, "agent.normalize_obs": False,
+}
+"""Keys added after runs existed (issue 15's agent options), part of a run's identity only away from these values
+(the behaviour before them): runs made earlier keep their ids, checkpoints and directories."""
 
 
 def _current_umask() -> int:
@@ -472,9 +478,11 @@ def json_digest(obj: Any) -> str:
 
 
 def identity(cfg_dict: dict[str, Any]) -> dict[str, Any]:
-    """The config keys that make a run what it is (``out`` and logging settings excluded), flattened."""
+    """The config keys that make a run what it is (``out`` and logging settings excluded, `LATER_DEFAULTS` at their
+    values too), flattened."""
     flat = flatten(cfg_dict)
-    return {k: v for k, v in sorted(flat.items()) if not any(k == p or k.startswith(p) for p in NON_IDENTITY_KEYS)}
+    return {k: v for k, v in sorted(flat.items()) if not any(k == p or k.startswith(p) for p in NON_IDENTITY_KEYS)
+            and not (k in LATER_DEFAULTS and v == LATER_DEFAULTS[k])}
 
 
 def config_digest(cfg: RunConfig | dict[str, Any]) -> str:

@@ -176,7 +176,7 @@ class TrainingSession:
         if self.method.batch_reward is not None:
             if self.buffer is None:
                 raise ValueError(f"method {cfg.method!r} rewards sampled batches and needs an off-policy agent "
-                                 "(agent.name tqc or sac)")
+                                 "(any agent.name; not a method variant's PPO)")
             self.buffer.batch_reward = self.method.batch_reward
         relay = self.method.relay_spec()
         self.relay = (agent_lib.RelayAgent(self.agent, cfg.agent, relay, cfg.steps or 0, cfg.env.n_envs)

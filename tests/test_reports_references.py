@@ -264,3 +264,19 @@ def test_place_references_beside_ours() -> None:
     assert not any(k.startswith("paper-table1") for k in keys)
     csv_text = to_csv(both)
     assert "task,cw10,push,paper-table2:roboclip,RoboCLIP [paper T2],paper-table2,roboclip,,0.3,0.4,,,,0,0," in csv_text
+
+
+def test_the_simba_reference_holds_the_papers_simba_rows_for_the_simba_grid():
+    ref = load_reference("paper-simba")
+    values = {t: [c.mean for c in cells] for t, cells in ref.rows.items()}
+    assert values == {"stand": [906.94, 814.53], "run": [741.16, 817.69], "slide": [577.87, 814.53],
+                      "sit_hard": [783.95, 785.23]}
+    assert [(c.title, c.method, c.agent) for c in ref.columns] == [("Simba", "task-only", "simba-sac"),
+                                                                   ("Simba+MVR", "mvr", "simba-sac")]
+    assert ref.tex_label == "tab:simba_followup" and ref.seeds == 3 and ref.suite == "humanoid"
+    assert any("taken from the MVR paper's table" in n for n in ref.notes)
+    assert "paper-simba" in REFERENCE_SETS["paper-appendix"]
+    from experiments import GRIDS
+    from experiments.grids import SIMBA_AGENT
+
+    assert GRIDS["simba"].source == ref.tex_label and SIMBA_AGENT == "simba-sac"

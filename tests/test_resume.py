@@ -93,10 +93,20 @@ METHOD_RUNS = {  # humanoid episodes end early (falls), so filmed episodes come 
 TIMING = ("wall_s", "relabel_s", "fit_s", "wall_time_s")
 
 
-def method_run(method):
-    """(resolve_config's dict, the same run as ``harness run`` arguments) of ``method``'s tiny noisy run."""
+AGENT_RUNS = {  # the other agents, small networks: SimBa's RSNorm under MVR's relabeling; CrossQ's batch statistics
+    "simba-tqc": ("mvr", {"agent.net_arch": "32", "agent.critic_net_arch": "32,32"}),
+    "crossq": ("task-only", {"agent.net_arch": "32,32", "agent.critic_net_arch": "64,64"}),
+}
+RESUME_CASES = [(m, "tqc") for m in METHOD_RUNS] + [(m, a) for a, (m, _) in AGENT_RUNS.items()]
+
+
+def method_run(method, agent="tqc"):
+    """(resolve_config's dict, the same run as ``harness run`` arguments) of ``method``'s tiny noisy run with
+    ``agent`` (its `AGENT_RUNS` settings)."""
     suite, task, extra = METHOD_RUNS[method]
     sets = {**TINY_RUN, **extra}
+    if agent != "tqc":
+        sets = {**sets, "agent.name": agent, **AGENT_RUNS[agent][1]}
     args = ["run", "--method", method, "--suite", suite, "--task", task]
     for k, v in sets.items():
         args += ["--steps", str(v)] if k == "steps" else ["--set", f"{k}={str(v).lower() if v is False else v}"]
@@ -140,15 +150,17 @@ def sigkill_after_first_checkpoint(args, run_path):
     return join
 
 
-@pytest.mark.parametrize("method", [pytest.param(m, marks=pytest.mark.slow) if m == "furl" else m
-                                    for m in METHOD_RUNS])  # furl: a second (relay) agent to compile and train
-def test_sigkill_after_first_checkpoint_then_rerun_resumes_identically(method, tmp_path):
+@pytest.mark.parametrize("method, agent", [pytest.param(m, a, marks=pytest.mark.slow) if m == "furl" else (m, a)
+                                           for m, a in RESUME_CASES])  # furl: a second (relay) agent to compile
+def test_sigkill_after_first_checkpoint_then_rerun_resumes_identically(method, agent, tmp_path):
     from harness.config import resolve_config
     from harness.runs import run_dir
     from harness.training import train
 
-    values, args = method_run(method)
+    values, args = method_run(method, agent)
     cfg = resolve_config({**values, "out": str(tmp_path / "killed")})
+    assert cfg.agent.name == agent and cfg.agent.policy_delay == (3 if agent == "crossq" else 1)  # its preset's
+    assert cfg.agent.normalize_obs == (agent == "simba-tqc")
     killed = sigkill_after_first_checkpoint([*args, "--out", cfg.out], run_dir(cfg))
     whole = train(resolve_config({**values, "out": str(tmp_path / "whole")}), log=lambda *_: None)
     assert killed()["step"] == 304

@@ -98,7 +98,7 @@ def test_variants_apply_only_to_methods_that_have_them(tmp_path):
     ("main", (9 * 3 + 10 * 5) * 4), ("components", 4 * 3 * 5), ("views", 4 * 3 * 5), ("fixed-view", 4 * 3 * 5),
     ("pooling", 4 * 3 * 2), ("backbone", 4 * 3 * (1 + 3)), ("weight", 4 * 3 * 3), ("algorithms", 4 * 3 * 4),
     ("all-view", 4 * 3 * 3), ("reward-components", 4 * 3 * 3), ("hand-camera", 10 * 5 * 3),
-    ("sparse", 10 * 5 * 3), ("furl", 9 * 3 * 2), ("oracle", 2 * 3 * 4),
+    ("sparse", 10 * 5 * 3), ("furl", 9 * 3 * 2), ("oracle", 2 * 3 * 4), ("simba", 4 * 2 * 3),
 ])
 def test_named_grid_counts_follow_the_paper(name, count):
     assert count_grid(name) == count
@@ -497,3 +497,17 @@ def test_the_oracle_grid_fixes_its_vlm_and_labels_only_the_null_arm():
     assert set(arms) == {("task-only", "sparse", None), ("mvr", "sparse", None), ("mvr", "sparse", "vlm=null"),
                          ("mvr", "no-reg-sparse", None)}
     assert all(len(v) == 6 for v in arms.values())
+
+
+def test_the_simba_grid_runs_simba_and_simba_mvr_on_the_four_humanoid_tasks_in_their_own_directories():
+    runs = expand(SweepSpec(blocks=GRIDS["simba"].blocks))
+    got = sorted((r.cfg.suite, r.cfg.task, r.cfg.method, r.cfg.seed) for r in runs)
+    assert got == sorted(("humanoid", t, m, s) for t in ("stand", "run", "slide", "sit_hard")
+                         for m in ("task-only", "mvr") for s in (0, 1, 2))
+    preset = resolve_config({"agent.name": "simba-sac"}).agent
+    for r in runs:
+        assert r.cfg.agent == preset and r.cfg.variant is None and r.cfg.label == "agent=simba-sac"
+        assert r.cfg.steps == 10_000_000 and r.path.parent.name == "default+agent=simba-sac"
+    main = {r.path for r in expand(SweepSpec(blocks=GRIDS["main"].blocks), check_methods=False)}
+    assert not main & {r.path for r in runs}  # never the paper's TQC runs' directories
+    assert GRIDS["simba"].source == "tab:simba_followup"
