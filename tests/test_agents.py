@@ -180,6 +180,20 @@ def test_rsnorm_tracks_stored_states_normalises_batches_and_actions_and_keeps_ra
     np.testing.assert_allclose(action, model.policy.unscale_action(np.clip(mean, -1, 1)), rtol=1e-6)
 
 
+def test_crossq_trains_on_the_relabeled_rewards_of_the_shaped_buffer():
+    model = build_agent(agent_cfg("crossq", **{"agent.learning_starts": 10_000}), pendulum(), 0, 1000, 2)
+    model.learn(64)
+    buf = model.replay_buffer
+    assert buf.relabel(lambda obs, task, bonus: np.full(len(obs), 5.0, np.float32)) == 64
+    seen, sample = [], buf.sample
+    buf.sample = lambda n, env=None: seen.append(sample(n, env)) or seen[-1]
+    before = np.asarray(model.policy.qf_state.params["VmapCritic_0"]["Dense_0"]["kernel"]).copy()
+    model.train(gradient_steps=3, batch_size=8)  # the critic's (and every 3rd: the actor's) update
+    assert len(seen) == 1 and seen[0].rewards.shape == (24, 1) and np.all(seen[0].rewards.numpy() == 5.0)
+    assert not np.array_equal(before, np.asarray(model.policy.qf_state.params["VmapCritic_0"]["Dense_0"]["kernel"]))
+    assert model._n_updates == 3
+
+
 def test_agent_state_round_trip_restores_parameters_and_observation_statistics():
     cfg = agent_cfg("simba-sac", **{"agent.learning_starts": 10_000})
     trained = build_agent(cfg, pendulum(), seed=0, total_steps=1000, n_envs=2)
