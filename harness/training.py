@@ -27,7 +27,7 @@ from core.state_io import load_tree, save_tree
 from harness import agents as agent_lib
 from harness.config import RunConfig, check_devices
 from harness.envs import SuccessReward, TrackedEnv
-from harness.evaluation import evaluate
+from harness.evaluation import evaluate, success_bar
 from harness.observations import VisualEnv, VisualObservations, VisualVecEnv, build_visual, observation_meta
 from harness.runs import (
     CheckpointWriter,
@@ -187,7 +187,7 @@ class TrainingSession:
         if self.method.batch_reward is not None:
             if self.buffer is None:
                 raise ValueError(f"method {cfg.method!r} rewards sampled batches and needs an off-policy agent "
-                                 "(agent.name tqc or sac)")
+                                 "(any agent.name; not a method variant's PPO)")
             self.buffer.batch_reward = self.shaping.batch_reward(self.method.batch_reward)
         relay = self.method.relay_spec()
         if relay is not None and self.state_dim is not None:
@@ -250,7 +250,7 @@ class TrainingSession:
 
     def run_eval(self, step: int) -> dict[str, float]:
         row = evaluate(self.agent, self.eval_env, self.cfg.eval.episodes, self.eval_initial,
-                       self.cfg.eval.deterministic, self.method, self.state_dim)
+                       self.cfg.eval.deterministic, self.method, success_bar=success_bar(self.task))
         row = {"step": float(step), **row, "wall_s": round(self.wall_elapsed(), 1)}
         self.run.append_eval(row)
         self.last_eval_step = step
