@@ -57,24 +57,29 @@ def _rows(path: Path) -> list[dict[str, float]]:
 
 
 def diagnostics(out: str) -> str:
-    """Per arm and task: final success, and MVR's diagnostics over training (updates.csv) and wall time."""
-    lines = ["| task | arm | seeds | final success (mean) | wall (min) | corr(f, success) | corr(psi, success) | "
-             "|D_ref| | fresh abs r_VLM: first / last refit |", "|---|---|---|---|---|---|---|---|---|"]
+    """Per arm and task: success (final and over all evaluations), the final dense return (the eval env keeps
+    MetaWorld's dense reward), wall time, and MVR's diagnostics averaged over its refits (updates.csv)."""
+    lines = ["| task | arm | seeds | final success (mean) | success over all evals | final dense return | wall (min) | "
+             "corr(f, return) | corr(f, success) | corr(psi, success) | |D_ref| | fresh abs r_VLM: first / last |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     groups: dict[tuple[str, str], list[Path]] = {}
     for meta in sorted(Path(out).glob("cw10/*/*/*/seed*/meta.json")):
         run = meta.parent
         groups.setdefault((run.parts[-4], f"{run.parts[-3]}/{run.parts[-2]}"), []).append(run)
     for (task, arm), runs in sorted(groups.items()):
-        final, wall, cf, cp, dref, first, last = [], [], [], [], [], [], []
+        final, every, ret, wall, cr, cf, cp, dref, first, last = [], [], [], [], [], [], [], [], [], []
         for run in runs:
             ev = _rows(run / "eval.csv")
             if ev:
                 final.append(ev[-1].get("success_rate", float("nan")))
+                every.append(float(np.mean([r.get("success_rate", float("nan")) for r in ev])))
+                ret.append(ev[-1].get("return_mean", float("nan")))
             summ = run / "summary.json"
             if summ.is_file():
                 wall.append(json.loads(summ.read_text()).get("wall_time_s", float("nan")) / 60)
             up = _rows(run / "updates.csv")
             if up:
+                cr += [r["corr_f_return"] for r in up if "corr_f_return" in r]
                 cf += [r["corr_f_success"] for r in up if "corr_f_success" in r]
                 cp += [r["corr_psi_success"] for r in up if "corr_psi_success" in r]
                 dref.append(up[-1].get("reference_size", float("nan")))
@@ -87,8 +92,8 @@ def diagnostics(out: str) -> str:
             x = [v for v in x if np.isfinite(v)]
             return f"{np.mean(x):.3f}" if x else "–"
 
-        lines.append(f"| {task} | {arm} | {len(runs)} | {m(final)} | {m(wall)} | {m(cf)} | {m(cp)} | {m(dref)} | "
-                     f"{m(first)} / {m(last)} |")
+        lines.append(f"| {task} | {arm} | {len(runs)} | {m(final)} | {m(every)} | {m(ret)} | {m(wall)} | {m(cr)} | "
+                     f"{m(cf)} | {m(cp)} | {m(dref)} | {m(first)} / {m(last)} |")
     return "\n".join(lines) + "\n"
 
 
