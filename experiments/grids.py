@@ -41,6 +41,8 @@ class Grid:
     description: str
     blocks: tuple[Block, ...]
     source: str = ""
+    in_paper: bool = True
+    """Part of ``--grid paper`` (the union of the paper's studies); False for the harness's own checks."""
 
 
 HUMANOID_SEEDS = (0, 1, 2)
@@ -146,7 +148,7 @@ GRIDS: dict[str, Grid] = {g.name: g for g in (
          (_oracle("task-only", "sparse"),
           _oracle("mvr", "sparse", axes=(("vlm.synthetic_progress", ("task", "null")),)),
           _oracle("mvr", "no-reg-sparse")),
-         "no paper table: the harness's end-to-end check (issue 16; benchmarks/oracle_study.py)"),
+         "no paper table: the harness's end-to-end check (issue 16; benchmarks/oracle_study.py)", in_paper=False),
 )}
 """The paper's studies by name. ``--grid paper`` is their union (shared runs, e.g. MVR's, run once)."""
 PAPER_GRID = "paper"

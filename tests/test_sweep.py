@@ -110,7 +110,7 @@ def test_named_grids_share_runs_and_the_paper_grid_is_their_union():
     shared = [r for r in weight if r.id in main]
     assert len(shared) == 4 * 3 and all(r.cfg.mvr.weight == 0.1 and r.cfg.variant is None and r.cfg.label is None
                                         for r in shared)
-    assert grid_names("paper") == tuple(GRIDS)
+    assert grid_names("paper") == tuple(g for g in GRIDS if g != "oracle")  # the harness's own check is no paper study
     with pytest.raises(SweepError, match="unknown grid 'mian'; named grids: main, components"):
         grid_names("mian")
 

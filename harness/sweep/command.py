@@ -109,8 +109,10 @@ def grids_listing() -> str:
         missing = [m for m in dict.fromkeys(m for b in grid.blocks for m in b.methods) if m not in METHODS]
         rows.append((name, count_grid(name), grid.source, grid.description
                      + (f" [needs {', '.join(missing)}: not registered yet]" if missing else "")))
-    every = SweepSpec(blocks=tuple(b for g in GRIDS.values() for b in g.blocks), names=tuple(GRIDS))
-    rows.append((PAPER_GRID, len(expand(every, check_methods=False)), "all of the above", "union; shared runs once"))
+    paper = {n: g for n, g in GRIDS.items() if g.in_paper}
+    every = SweepSpec(blocks=tuple(b for g in paper.values() for b in g.blocks), names=tuple(paper))
+    rows.append((PAPER_GRID, len(expand(every, check_methods=False)), "the paper's grids above",
+                 "union; shared runs once"))
     return _table(("grid", "runs", "paper", "what"), rows, (1,))
 
 

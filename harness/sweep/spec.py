@@ -182,7 +182,7 @@ def grid_names(text: str | Sequence[str] | None) -> tuple[str, ...]:
     out: list[str] = []
     for n in names:
         if n == PAPER_GRID:
-            out.extend(GRIDS)
+            out.extend(g for g in GRIDS if GRIDS[g].in_paper)
         elif n in GRIDS:
             out.append(n)
         else:
