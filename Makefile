@@ -1,36 +1,51 @@
 # mvr-harness: `make demo` trains a short real run; `make test` runs the test suite.
 # Both create .venv when missing and install everything first (pip, and OSMesa on CPU-only Debian).
+# Everything a clone needs to run and test ships in it (HumanoidBench's ankle mesh is package data of core/).
 
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-# The CPU wheel here; on GPU machines the same pin resolves to PyPI's CUDA build.
+# Accelerator builds: `cuda` where an NVIDIA driver answers (nvidia-smi -L), else `cpu`; override with
+# `make install ACCEL=cpu` or `ACCEL=cuda`.
+ACCEL ?= $(shell nvidia-smi -L >/dev/null 2>&1 && echo cuda || echo cpu)
+ifeq ($(filter $(ACCEL),cpu cuda),)
+$(error ACCEL=$(ACCEL) is not an accelerator build; use ACCEL=cpu or ACCEL=cuda)
+endif
+# torch: the same pin for both; pip takes a local CPU wheel where one is offered (pip's find-links), else PyPI's
+# build (CUDA on Linux x86_64). TORCH_INDEX: an extra index for torch, e.g. https://download.pytorch.org/whl/cpu
+# for the small CPU build on a laptop, or https://download.pytorch.org/whl/cu128 for a given CUDA.
 TORCH_SPEC ?= torch==2.13.0
+TORCH_INDEX ?=
+TORCH_PIP_ARGS := $(if $(TORCH_INDEX),--extra-index-url $(TORCH_INDEX),)
+# cuda: the CUDA jaxlib (extra `cuda` = jax[cuda12]), so the agent (SBX/JAX) trains on the GPU like the VLM.
+EXTRAS_cpu := dev,ray
+EXTRAS_cuda := dev,ray,cuda
+EXTRAS := $(EXTRAS_$(ACCEL))
 PYTEST_ARGS ?=
 export XLA_FLAGS ?= --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1
-# Data files no package ships (HumanoidBench's H1 ankle mesh): the shared copy beside the checkout, when there
-# is one and MVR_HARNESS_ASSETS is unset (core/assets.py resolves through it; else the cache).
-SHARED_ASSETS := $(abspath $(dir $(abspath $(lastword $(MAKEFILE_LIST))))../shared/assets)
-ifeq ($(origin MVR_HARNESS_ASSETS),undefined)
-ifneq ($(wildcard $(SHARED_ASSETS)),)
-export MVR_HARNESS_ASSETS := $(SHARED_ASSETS)
-endif
-endif
 
-.PHONY: install demo test lint clean-demo
+.PHONY: install demo test lint doctor clean-demo
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+# The stamp holds the build it installed: a different ACCEL (or a changed pyproject.toml) reinstalls.
+$(STAMP): pyproject.toml $(if $(filter $(ACCEL),$(shell cat $(STAMP) 2>/dev/null)),,FORCE)
 	@test -x $(PY) || python3 -m venv $(VENV)
+	@echo "installing for ACCEL=$(ACCEL) (torch: $(TORCH_SPEC); extras: $(EXTRAS))"
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "$(TORCH_SPEC)"
-	$(PY) -m pip install -q -e ".[dev,ray]" "$(TORCH_SPEC)"
+	$(PY) -m pip install -q $(TORCH_PIP_ARGS) "$(TORCH_SPEC)"
+	$(PY) -m pip install -q $(TORCH_PIP_ARGS) -e ".[$(EXTRAS)]" "$(TORCH_SPEC)"
 	@# open_clip's code and BPE vocabulary without its torchvision dependency (a CUDA torch on CPU machines);
 	@# the harness's own preprocessing never needs torchvision. GPU users: pip install -e ".[clip]".
 	$(PY) -m pip install -q --no-deps "open-clip-torch>=2.24,<5"
 	@bash scripts/install-gl.sh
-	@touch $(STAMP)
+ifeq ($(ACCEL),cuda)
+	@$(PY) -c "import torch, sys; sys.exit(0 if torch.version.cuda else 1)" || echo "warning: ACCEL=cuda but the \
+	installed torch is a CPU build; rerun with TORCH_INDEX=https://download.pytorch.org/whl/cu128 (or your CUDA)" >&2
+endif
+	@echo "$(ACCEL)" > $(STAMP)
+
+FORCE:
 
 demo: install
 	$(PY) scripts/demo.py
@@ -41,3 +56,7 @@ test: install
 
 lint: install
 	$(VENV)/bin/ruff check .
+
+# What a run here would use (JAX/torch devices, GL, weights, assets, versions) and what is missing.
+doctor: install
+	$(VENV)/bin/harness doctor

@@ -9,7 +9,7 @@ For ``h1_model`` in (humanoidbench, menagerie) and each of the nine Table 1 task
 
 The ankle mesh resolves as for training (``MVR_HARNESS_ASSETS`` or the cache). Prints markdown tables.
 
-    MVR_HARNESS_ASSETS=../shared/assets .venv/bin/python benchmarks/humanoid_fidelity.py [--episodes 100]
+    .venv/bin/python benchmarks/humanoid_fidelity.py [--episodes 100]
 """
 
 from __future__ import annotations

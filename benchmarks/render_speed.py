@@ -25,7 +25,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import core  # noqa: E402,F401  (GL backend before mujoco)
-from core.rendering import CameraRig, SceneRenderer, azimuth_views, capture_state  # noqa: E402
+from core.rendering import CameraRig, SceneRenderer, azimuth_views, capture_scene, capture_state  # noqa: E402
 from harness.segments import render_segments  # noqa: E402
 
 
@@ -45,24 +45,28 @@ def make_env() -> tuple[Any, CameraRig, Any]:
         return env, rig, lambda e: (e.unwrapped.model, e.unwrapped.data)
 
 
-def record_episode(steps: int = 500) -> np.ndarray:
+def record_episode(steps: int = 500) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(physics states, scene) of one random-action episode."""
     env, _, handles = make_env()
     env.reset()
     model, data = handles(env)
+    scene = capture_scene(model)
     rng = np.random.default_rng(0)
     states = [capture_state(model, data)]
     for _ in range(steps - 1):
         env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
         states.append(capture_state(model, data))
     env.close()
-    return np.stack(states)
+    return np.stack(states), scene
 
 
-def bench(preset: str, states: np.ndarray, n_frames: int, size: int) -> tuple[float, float]:
+def bench(preset: str, states: np.ndarray, scene: dict[str, np.ndarray], n_frames: int, size: int,
+          ) -> tuple[float, float]:
     env, rig, handles = make_env()
     model, _ = handles(env)
     renderer = SceneRenderer(model, rig, width=size, height=size, visual=preset)
     views = ["az000", "az090", "az180", "az270"]
+    renderer.set_scene(scene)
     renderer.set_state(states[0])
     renderer.render(views[0])  # warm-up: GL context, textures
     start = time.perf_counter()
@@ -71,7 +75,7 @@ def bench(preset: str, states: np.ndarray, n_frames: int, size: int) -> tuple[fl
         renderer.render(views[i % 4])
     fps = n_frames / (time.perf_counter() - start)
     start = time.perf_counter()
-    out = render_segments(renderer, states, "az090", length=64, stride=64, n_frames=8)["az090"]
+    out = render_segments(renderer, states, "az090", scene=scene, length=64, stride=64, n_frames=8)["az090"]
     seg_s = time.perf_counter() - start
     renderer.close()
     env.close()
@@ -83,14 +87,14 @@ def main() -> None:
     p.add_argument("--frames", type=int, default=200, help="frames timed per preset (fast); default preset: / 4")
     p.add_argument("--size", type=int, default=224)
     args = p.parse_args()
-    states = record_episode()
+    states, scene = record_episode()
     print(f"date: {datetime.date.today()}  machine: {platform.machine()} {os.cpu_count()} cores, "
           f"MUJOCO_GL={os.environ.get('MUJOCO_GL')}, {args.size}x{args.size}")
     print("\n| preset | frames timed | frames/s (replay + render) | segment pipeline frames/s (56 of 500 steps) |")
     print("|---|---|---|---|")
     for preset in ("fast", "default"):
         n = args.frames if preset == "fast" else max(20, args.frames // 4)
-        fps, seg_fps = bench(preset, states, n, args.size)
+        fps, seg_fps = bench(preset, states, scene, n, args.size)
         print(f"| {preset} | {n} | {fps:.1f} | {seg_fps:.1f} |", flush=True)
 
 

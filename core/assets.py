@@ -1,12 +1,15 @@
-"""Data files the tasks need that no installed package ships (e.g. HumanoidBench's H1 ankle mesh).
+"""Data files the tasks need (e.g. HumanoidBench's H1 ankle mesh): shipped ones and downloadable ones.
 
-A table of known assets (`ASSETS`), each with its download URL, sha256 and size. `resolve_asset` finds one
-in this order: an explicit path (a config field), ``$MVR_HARNESS_ASSETS/<name>`` (a folder laid out like
-``shared/assets/``), the cache ``$MVR_HARNESS_CACHE/assets/<name>`` (default ``~/.cache/mvr-harness``, the
-same root as the backbone weights' cache). A missing asset raises `MissingAssetError`, naming every place
-looked and the ``harness assets fetch NAME`` command; a found file whose sha256 is wrong is refused.
-`fetch_asset` downloads to a temporary file in the cache folder, checks the sha256 and renames it into place,
-so a bad download leaves nothing behind.
+A table of known assets (`ASSETS`), each with its source URL, sha256 and size. An asset small enough to ship
+(``shipped=True``) is package data of ``core`` at ``core/data/<name>``, beside its LICENSE and NOTICE, so a
+fresh clone or install needs no network and no folder beside the checkout. `resolve_asset` finds one in this
+order: an explicit path (a config field), ``$MVR_HARNESS_ASSETS/<name>`` (a user's override folder), the
+shipped copy, the cache ``$MVR_HARNESS_CACHE/assets/<name>`` (default ``~/.cache/mvr-harness``, the same root
+as the backbone weights' cache). Every file found is checked against the table's sha256 (once per file
+version) and a wrong one is refused; a missing asset raises `MissingAssetError`, naming every place looked
+and the ``harness assets fetch NAME`` command. `fetch_asset` (for assets too big to ship) downloads to a
+temporary file in the cache folder, checks the sha256 and renames it into place, so a bad download leaves
+nothing behind.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from pathlib import Path
 
 CACHE_ENV = "MVR_HARNESS_CACHE"
 ASSETS_ENV = "MVR_HARNESS_ASSETS"
+PACKAGE_DATA = Path(__file__).resolve().parent / "data"
+"""Where shipped assets live (package data of ``core``, listed in pyproject's ``[tool.setuptools.package-data]``)."""
 
 
 def cache_root() -> Path:
@@ -32,7 +37,7 @@ def cache_root() -> Path:
 
 @dataclass(frozen=True)
 class AssetSpec:
-    """One downloadable asset file: its name (a relative path), source URL, sha256, size and licence."""
+    """One asset file: its name (a relative path), source URL, sha256, size, licence, and whether it ships."""
 
     name: str
     url: str
@@ -40,6 +45,8 @@ class AssetSpec:
     size: int
     licence: str
     description: str
+    shipped: bool = False
+    """True: a copy ships as package data at ``core/data/<name>`` (with LICENSE and NOTICE beside it)."""
 
     @property
     def fetch_command(self) -> str:
@@ -47,6 +54,10 @@ class AssetSpec:
 
     def cache_path(self) -> Path:
         return cache_root() / "assets" / self.name
+
+    def package_path(self) -> Path | None:
+        """The shipped copy's path (read at call time, so tests can move `PACKAGE_DATA`), or None."""
+        return PACKAGE_DATA / self.name if self.shipped else None
 
 
 HUMANOIDBENCH_COMMIT = "791405f5eacf879adbc99105adb3fee73f5a49fc"
@@ -61,6 +72,7 @@ ASSETS: dict[str, AssetSpec] = {
         size=439_484,
         licence="BSD-3-Clause (Unitree H1 model)",
         description="HumanoidBench's h1_pos ankle-link mesh (both ankles, visual and collision)",
+        shipped=True,
     ),
 }
 """Known assets by name."""
@@ -73,10 +85,12 @@ class AssetError(RuntimeError):
 class MissingAssetError(AssetError):
     """No asset file in any place looked; the message names each place and the fetch command."""
 
-    def __init__(self, name: str, tried: list[str], fetch_command: str) -> None:
+    def __init__(self, name: str, tried: list[str], fetch_command: str, shipped: bool = False) -> None:
         self.name, self.tried, self.fetch_command = name, tried, fetch_command
-        super().__init__(f"asset {name!r} not found (looked in: {'; '.join(tried)}). "
-                         f"Download it with: {fetch_command}  (or set ${ASSETS_ENV} to a folder holding {name})")
+        hint = ("Its shipped copy is missing (a broken install: reinstall mvr-harness), or download it with: "
+                if shipped else "Download it with: ")
+        super().__init__(f"asset {name!r} not found (looked in: {'; '.join(tried)}). {hint}{fetch_command}  "
+                         f"(or set ${ASSETS_ENV} to a folder holding {name})")
 
 
 def asset_spec(name: str) -> AssetSpec:
@@ -119,24 +133,32 @@ def asset_candidates(name: str, explicit: str | os.PathLike | None = None) -> li
     env = os.environ.get(ASSETS_ENV)
     if env:
         out.append((f"${ASSETS_ENV}", Path(env).expanduser() / name))
+    packaged = spec.package_path()
+    if packaged is not None:
+        out.append(("package data", packaged))
     out.append(("cache", spec.cache_path()))
     return out
 
 
-def resolve_asset(name: str, explicit: str | os.PathLike | None = None) -> Path:
-    """The checked file of asset ``name``: explicit path, ``$MVR_HARNESS_ASSETS/<name>``, then the cache.
-
-    An explicit path that is not a file is an error at once (no silent fallback).
-    """
+def locate_asset(name: str, explicit: str | os.PathLike | None = None) -> tuple[str, Path]:
+    """(where, checked path) of asset ``name``, as `resolve_asset` finds it (``harness doctor`` names the place)."""
     spec = asset_spec(name)
     tried = []
     for where, path in asset_candidates(name, explicit):
         if path.is_file():
-            return check_asset_file(spec, path)
+            return where, check_asset_file(spec, path)
         if where == "explicit path":
             raise AssetError(f"explicit path for asset {name!r} is not a file: {path}")
         tried.append(f"{where} {path}")
-    raise MissingAssetError(name, tried, spec.fetch_command)
+    raise MissingAssetError(name, tried, spec.fetch_command, spec.shipped)
+
+
+def resolve_asset(name: str, explicit: str | os.PathLike | None = None) -> Path:
+    """The checked file of asset ``name``: explicit path, ``$MVR_HARNESS_ASSETS/<name>``, the shipped copy, the cache.
+
+    An explicit path that is not a file is an error at once (no silent fallback).
+    """
+    return locate_asset(name, explicit)[1]
 
 
 def fetch_asset(name: str, url: str | None = None, progress: bool = True) -> Path:

@@ -1,12 +1,15 @@
-"""Camera rigs, offscreen rendering from recorded physics states, and the visual quality presets.
+"""Camera rigs, offscreen rendering from recorded physics states and scenes, and the visual quality presets.
 
-Rendering never steps a training env: a `SceneRenderer` owns its own `MjData`, loads a recorded
-physics state (`capture_state`), runs kinematics and draws from any camera of a task's rig.
+Rendering never steps or changes a training env: a `SceneRenderer` owns its own copy of the `MjModel` and its
+own `MjData`, applies an episode's scene (`capture_scene`: what the task's reset wrote into the model, e.g.
+MetaWorld's object and goal placements), loads a recorded physics state (`capture_state`), runs kinematics
+and draws from any camera of a task's rig.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+import copy
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -26,6 +29,21 @@ class UnknownViewError(UnknownNameError):
 
 # Everything mj_setState needs to reproduce a frame: positions, velocities, actuator and mocap state.
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+
+SCENE_FIELDS = (
+    "body_pos", "body_quat", "body_ipos", "body_iquat", "body_mass",
+    "geom_pos", "geom_quat", "geom_size", "geom_rgba",
+    "site_pos", "site_quat", "site_size", "site_rgba",
+    "cam_pos", "cam_quat", "cam_fovy", "light_pos", "light_dir", "mat_rgba",
+)
+"""Every model field that changes a picture and that a task's reset may write (MetaWorld writes ``body_pos`` and
+``site_pos``). Generic on purpose: no suite declares anything, a new suite is covered, and the whole set is
+~1-2k numbers an episode (a few % of its physics states). `tests/test_scene.py` checks, for every shipped task,
+that resets write no model field outside this set. Body masses and inertial frames move ``subtree_com``, which
+tracking cameras look at."""
+
+Scene = dict[str, np.ndarray]
+"""An episode's scene: `SCENE_FIELDS` name -> a copy of that model array as the episode's reset left it."""
 
 VISUAL_PRESETS = ("fast", "default")
 """`fast`: no shadows, reflections or multisampling (about 10x faster on CPU); `default`: MuJoCo's."""
@@ -110,14 +128,48 @@ def capture_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     return out
 
 
+def capture_scene(model: mujoco.MjModel) -> Scene:
+    """The model's current scene (copies of every `SCENE_FIELDS` array): taken right after a reset."""
+    return {name: np.array(getattr(model, name), copy=True) for name in SCENE_FIELDS}
+
+
+def scene_to_json(scene: Mapping[str, np.ndarray]) -> dict[str, list]:
+    """A scene as JSON lists (exact: float64 and float32 values survive a JSON round trip)."""
+    return {name: np.asarray(v).tolist() for name, v in scene.items()}
+
+
+def scene_from_json(data: Mapping[str, list]) -> Scene:
+    """`scene_to_json`'s inverse (dtypes are restored when the scene is applied to a model)."""
+    return {str(name): np.asarray(v, dtype=np.float64) for name, v in data.items()}
+
+
+def apply_scene(model: mujoco.MjModel, scene: Mapping[str, np.ndarray]) -> None:
+    """Write ``scene`` into ``model`` (a renderer's own copy, never a live env's); shapes must match."""
+    for name, values in scene.items():
+        if name not in SCENE_FIELDS:
+            raise ValueError(f"scene field {name!r} is not a scene field; valid: {', '.join(SCENE_FIELDS)}")
+        target = getattr(model, name)
+        values = np.asarray(values)
+        if values.size == 0 == target.size:  # an empty table comes back from JSON as []
+            continue
+        if values.shape != target.shape:
+            raise ValueError(f"scene field {name!r} has shape {values.shape}, this model's is {target.shape}: "
+                             "the scene was recorded on another model")
+        target[...] = values
+
+
 class SceneRenderer:
-    """Offscreen renderer over its own MjData: set a recorded state, draw any rig view."""
+    """Offscreen renderer over its own copy of the model and its own MjData: set a scene and a recorded state,
+    draw any rig view. The model passed in is copied, never written."""
 
     def __init__(self, model: mujoco.MjModel, rig: CameraRig, width: int = 224, height: int = 224,
                  visual: str = "fast") -> None:
         if visual not in VISUAL_PRESETS:
             raise ValueError(f"visual preset {visual!r} unknown; valid: {', '.join(VISUAL_PRESETS)}")
+        self.source_model = model
+        model = copy.copy(model)  # MjModel's copy is deep: scenes and visual settings stay out of the live env
         self.model, self.rig, self.visual = model, rig, visual
+        self.base_scene = capture_scene(model)
         self.data = mujoco.MjData(model)
         if visual == "fast":
             model.vis.quality.offsamples = 0
@@ -147,6 +199,11 @@ class SceneRenderer:
             self._track[spec.name] = body
         return cam
 
+    def set_scene(self, scene: Mapping[str, np.ndarray] | None) -> None:
+        """Draw the following states in ``scene`` (`capture_scene` of their episode); None: the scene of the model
+        this renderer was made from."""
+        apply_scene(self.model, self.base_scene if scene is None else scene)
+
     def set_state(self, state: np.ndarray) -> None:
         """Load a recorded state (from `capture_state`) and recompute positions for drawing."""
         mujoco.mj_setState(self.model, self.data, np.asarray(state, dtype=np.float64), STATE_SPEC)
@@ -166,8 +223,10 @@ class SceneRenderer:
         img = self._renderer.render()
         return np.ascontiguousarray(img[::-1, ::-1]) if spec.rotate_180 else img
 
-    def render_states(self, states: np.ndarray, view: str) -> np.ndarray:
-        """Render a sequence of recorded states from one view: uint8[T, H, W, 3]."""
+    def render_states(self, states: np.ndarray, view: str, scene: Mapping[str, np.ndarray] | None = None,
+                      ) -> np.ndarray:
+        """Render a sequence of recorded states of one episode (its ``scene``) from one view: uint8[T, H, W, 3]."""
+        self.set_scene(scene)
         frames = []
         for s in states:
             self.set_state(s)

@@ -26,6 +26,96 @@ from methods.base import AgentSpec, BatchReward, RelaySpec
 
 
 @dataclass(frozen=True)
+class LibraryInternal:
+    """One private attribute or behaviour of SB3/sb3-contrib/SBX that this module relies on.
+
+    The pinned versions (pyproject.toml) are the ones these were checked on; tests/test_sb3_contract.py checks every
+    entry against the installed libraries, so an upgrade that renames or changes one fails there, not in results.
+    """
+
+    key: str
+    """Short stable id (the contract test's parameter id)."""
+    owner: str
+    """``module:Class`` whose instances carry ``names`` (subclasses included)."""
+    names: tuple[str, ...]
+    """Attributes an instance must have (methods of the class, or attributes the library sets in ``__init__``)."""
+    use: str
+    """What this module (or the loop in harness/training.py) does with them."""
+    behaviour: str = ""
+    """The behaviour relied on beyond the names existing; empty: the names are all. Each is checked by a test."""
+
+
+LIBRARY_INTERNALS: tuple[LibraryInternal, ...] = (
+    # --- SB3's replay buffer (every backend: SBX reuses SB3's buffers) -------------------------------------
+    LibraryInternal(
+        "buffer.storage", "stable_baselines3.common.buffers:ReplayBuffer",
+        ("observations", "next_observations", "actions", "rewards", "dones", "timeouts", "pos", "full",
+         "buffer_size", "n_envs", "optimize_memory_usage", "to_torch"),
+        "ShapedReplayBuffer reads and writes the arrays directly (float32 storage, relabel, checkpoints)",
+        "the size given is the total over envs: arrays are [size // n_envs, n_envs, ...] and buffer_size is the row "
+        "count; add() writes row `pos`, then advances it (wrapping, setting `full`)"),
+    LibraryInternal(
+        "buffer.get_samples", "stable_baselines3.common.buffers:ReplayBuffer", ("_get_samples",),
+        "ShapedReplayBuffer overrides it and calls SB3's to build a batch at given indices",
+        "its first global-numpy draw is np.random.randint(0, n_envs, size=len(batch_inds)), the env column: "
+        "_raw_samples_at reseeds the global RNG and replays that draw to find the sampled transitions"),
+    LibraryInternal(
+        "buffer.samples", "stable_baselines3.common.type_aliases:ReplayBufferSamples",
+        ("_replace", "observations", "next_observations", "rewards"),
+        "batches get their rewards (batch_reward) and observations (RSNorm) swapped with NamedTuple._replace"),
+    # --- SB3's off-policy loop (SBX's algorithms inherit it) -------------------------------------------------
+    LibraryInternal(
+        "loop.sample_action", "stable_baselines3.common.off_policy_algorithm:OffPolicyAlgorithm", ("_sample_action",),
+        "RelayAgent replaces _sample_action on the main agent's instance to act for some envs (FuRL)",
+        "collect_rollouts calls self._sample_action(learning_starts, action_noise, n_envs) every step and steps the "
+        "env with the first of the (actions, buffer_actions) it returns"),
+    LibraryInternal(
+        "loop.rewards_in_place", "stable_baselines3.common.off_policy_algorithm:OffPolicyAlgorithm",
+        ("collect_rollouts",),
+        "HarnessCallback (harness/training.py) shapes callback.locals['rewards'] in place in _on_step",
+        "the rewards array in callback.locals after on_step() is the one stored in the replay buffer"),
+    LibraryInternal(
+        "loop.counters", "stable_baselines3.common.off_policy_algorithm:OffPolicyAlgorithm",
+        ("_last_obs", "_last_episode_starts", "_n_updates", "_episode_num", "_stats_window_size",
+         "_current_progress_remaining", "ep_info_buffer", "ep_success_buffer", "num_timesteps", "learning_starts"),
+        "last_obs/loop_state/set_loop_state checkpoint and restore the loop; RelayAgent copies the progress"),
+    # --- SBX (JAX) agents ------------------------------------------------------------------------------------
+    LibraryInternal(
+        "sbx.predict", "sbx.common.policies:BaseJaxPolicy", ("_predict",),
+        "_attach_obs_norm replaces policy._predict on the instance (RSNorm for acting and evaluation)",
+        "BaseJaxPolicy.predict calls self._predict(observation, deterministic=...), so an instance attribute wins"),
+    LibraryInternal(
+        "sbx.train_states", "sbx.common.policies:BaseJaxPolicy", ("actor_state",),
+        "_sbx_states finds the policy's flax TrainStates by scanning vars(policy) (plus model.ent_coef_state) "
+        "and checkpoints them with flax.serialization",
+        "vars(policy) holds every TrainState of the networks (actor_state and the critics' qf*_state) as plain "
+        "instance attributes, and setattr of a restored state takes effect"),
+    LibraryInternal(
+        "sbx.keys", "sbx.common.policies:BaseJaxPolicy", ("key", "noise_key"),
+        "agent_state_bytes/policy_key_snapshot save and restore the policy's JAX keys (exploration noise)"),
+    LibraryInternal(
+        "sbx.model", "sbx.common.off_policy_algorithm:OffPolicyAlgorithmJax", ("key", "ent_coef_state", "train"),
+        "the model's JAX key and entropy TrainState are checkpointed; RelayAgent calls train(gradient_steps, "
+        "batch_size) on its own agent",
+        "train() draws its batch through self.replay_buffer.sample(...), so a buffer override or view is used"),
+    # --- SB3 / sb3-contrib (torch) agents --------------------------------------------------------------------
+    LibraryInternal(
+        "torch.save_params", "stable_baselines3.common.base_class:BaseAlgorithm", ("_get_torch_save_params",),
+        "agent_state_bytes saves the state dicts it names (dotted paths from the model) and log_ent_coef",
+        "the first list holds dotted attribute paths of objects with state_dict()/load_state_dict()"),
+    LibraryInternal(
+        "torch.ent_coef.sac", "stable_baselines3.sac.sac:SAC", ("log_ent_coef",),
+        "agent_state_bytes saves the learned entropy coefficient (read with getattr: a rename would skip it silently)"),
+    LibraryInternal(
+        "torch.ent_coef.tqc", "sb3_contrib.tqc.tqc:TQC", ("log_ent_coef",),
+        "as torch.ent_coef.sac, for sb3-contrib's TQC"),
+)
+"""Every private SB3/SBX attribute and behaviour this module (and the loop's callback) relies on, in one place.
+
+Not listed: gymnasium's ``_np_random`` (harness/envs.py) and SB3's public API (learn, predict, callbacks)."""
+
+
+@dataclass(frozen=True)
 class AgentKind:
     """What an ``agent.name`` builds: the algorithm and the SBX policy alias of its networks."""
 
@@ -423,6 +513,10 @@ def save_agent_state(model: Any, path: Path, policy_keys: dict[str, np.ndarray] 
     path.write_bytes(agent_state_bytes(model, policy_keys))
 
 
+class UnsafeCheckpointError(ValueError):
+    """An agent file that torch's weights-only loader refuses: loading it would run code, so it is never loaded."""
+
+
 def load_agent_state(model: Any, path: Path) -> None:
     """Inverse of `save_agent_state` on an agent built with the same config."""
     load_agent_state_bytes(model, path.read_bytes(), str(path))
@@ -483,15 +577,28 @@ def load_agent_state_bytes(model: Any, data: bytes, where: str = "agent state") 
                 raise ValueError(f"agent checkpoint {where} lacks the observation statistics of agent.normalize_obs")
             norm.load_state_arrays(payload["obs_norm"])
         return
+    import pickle
+
     import torch
 
-    state = torch.load(io.BytesIO(data), weights_only=True)
-    model.policy.load_state_dict(state["policy"])
-    for name in model._get_torch_save_params()[0]:
-        obj = model
-        for part in name.split("."):
-            obj = getattr(obj, part)
-        obj.load_state_dict(state[name])
+    try:
+        state = torch.load(io.BytesIO(data), weights_only=True)
+    except pickle.UnpicklingError:  # torch's text advises weights_only=False: never to be passed on for this file
+        raise UnsafeCheckpointError(f"not a safe checkpoint (it would run code to load): {where}") from None
+    except (RuntimeError, EOFError) as err:
+        first = str(err).strip().split(". ")[0].splitlines()[0][:160] if str(err).strip() else type(err).__name__
+        raise ValueError(f"{where} is not a readable torch checkpoint ({first})") from None
+    if not isinstance(state, dict) or "policy" not in state:
+        raise ValueError(f"{where} holds no agent state (a torch file of something else)")
+    try:
+        model.policy.load_state_dict(state["policy"])
+        for name in model._get_torch_save_params()[0]:
+            obj = model
+            for part in name.split("."):
+                obj = getattr(obj, part)
+            obj.load_state_dict(state[name])
+    except RuntimeError as err:  # shapes or names that are another agent's
+        raise ValueError(f"agent checkpoint {where} does not fit the agent ({str(err).strip()[:160]})") from None
     if "log_ent_coef" in state:
         with torch.no_grad():
             model.log_ent_coef.copy_(state["log_ent_coef"])

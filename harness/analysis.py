@@ -208,7 +208,7 @@ def analyze_run(trained: TrainedRun, episodes: int, log: Log = print) -> RunAnal
     every = max(1, episodes // 10)
     for i, ep in enumerate(trained.rollouts(episodes)):
         episode = Episode(index=i, env_rank=0, observations=ep.observations, task_rewards=ep.task_rewards,
-                          successes=ep.successes, physics=ep.physics, end_step=trained.step)
+                          successes=ep.successes, physics=ep.physics, scene=ep.scene, end_step=trained.step)
         segments = scorer.score_episode(episode, views)
         next_obs = np.concatenate([ep.observations[1:], ep.final_observation[None]])
         r_vlm, shaped = shaping.per_transition(ep.observations, next_obs, ep.task_rewards, ep.successes)

@@ -17,7 +17,8 @@ def cmd_list() -> int:
         except AssetError as err:
             where = "missing" if "not found" in str(err) else f"refused: {err}"
         print(f"{name}  {spec.size:,} bytes  {spec.licence}\n  {spec.description}\n  -> {where}")
-    print(f"(looked in ${ASSETS_ENV}/<name>, then ${CACHE_ENV}/assets/<name>; default ~/.cache/mvr-harness)")
+    print(f"(looked in ${ASSETS_ENV}/<name>, then the copy shipped in core/data/, then ${CACHE_ENV}/assets/<name>; "
+          "default ~/.cache/mvr-harness)")
     return 0
 
 

@@ -29,6 +29,7 @@ EPILOG = """examples:
   harness analyze runs/cw10/window-close/mvr/seed0 --episodes 100   # reward-quality tables, |r_VLM| decay
   harness inspect runs/cw10/window-close/mvr/seed0 --k 8             # top/bottom-ranked frames, D_ref strips
   harness config                                                        # every --set key with its default
+  harness doctor                    # devices, GL, weights, assets and versions a run here would use; what is missing
 """
 
 
@@ -158,8 +159,10 @@ def _parser() -> argparse.ArgumentParser:
 def _add_optional_commands(sub: Any) -> None:
     """Commands whose modules may not be present in every install (weights, sweep, report); and assets."""
     from harness.assets_cli import add_assets_cli
+    from harness.doctor import add_doctor_cli
 
     add_assets_cli(sub)
+    add_doctor_cli(sub)
     try:
         from harness.backbones import weights as weights_mod
     except ImportError:

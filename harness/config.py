@@ -226,7 +226,8 @@ class EnvConfig:
     Other suites ignore it."""
     h1_ankle_mesh: str = ""
     """Explicit path of HumanoidBench's ankle mesh (asset ``humanoidbench/h1_ankle_link.stl``, sha256 checked);
-    empty: ``$MVR_HARNESS_ASSETS``, then the cache (``harness assets fetch ...``). Not part of a run's identity."""
+    empty: ``$MVR_HARNESS_ASSETS``, then the copy shipped with the package, then the cache. Not part of a run's
+    identity."""
 
     def validate(self) -> None:
         positive(self, "n_envs")
@@ -633,3 +634,24 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
     flat = flatten(data)
     method = str(flat.pop("method", RunConfig.method))
     return apply_run_overrides(default_config(method), flat)
+
+
+VIEW_FIELDS = ("view", "views")
+"""Method-section fields that name camera views of the task's rig (a str or a tuple of them)."""
+
+
+def check_views(cfg: RunConfig, task: Any) -> None:
+    """Every view the run's method section names (``<section>.view``/``.views``) exists in the task's rig; else a
+    ConfigError naming the key and the rig's views, before anything is built (``obs.visual``'s view is checked
+    where the observation layer is configured)."""
+    names = task.camera_rig.names()
+    named: list[tuple[str, str]] = []
+    section = cfg.method_info.section
+    if section and (m := cfg.method_config) is not None:
+        for f in fields(m):
+            if f.name in VIEW_FIELDS:
+                value = getattr(m, f.name)
+                named += [(f"{section}.{f.name}", v) for v in ((value,) if isinstance(value, str) else value) if v]
+    for key, view in named:
+        if view not in names:
+            raise ConfigError(f"{key}: unknown view {view!r} for {task.key}; its rig has: {', '.join(names)}")

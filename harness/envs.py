@@ -1,7 +1,7 @@
 """The training/evaluation env wrapper: episode records for methods, and exact snapshots for resume.
 
 `TrackedEnv` records each episode (observations, task rewards, success flags and, when asked, the
-MuJoCo states needed to re-render it) and can snapshot itself mid-episode as (RNG states before the
+MuJoCo states and the scene needed to re-render it) and can snapshot itself mid-episode as (RNG states before the
 last reset, actions since): restoring resets with those RNG states and replays the actions, which
 MuJoCo's determinism turns into the same state, whatever the env keeps internally.
 """
@@ -14,7 +14,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from core.rendering import capture_state
+from core.rendering import Scene, capture_scene, capture_state
 
 
 def _chain(env: Any) -> list[Any]:
@@ -56,7 +56,10 @@ class SuccessReward(gym.Wrapper):
 
 
 class TrackedEnv(gym.Wrapper):
-    """Records episodes (``info["episode_record"]`` at the last step) and supports exact snapshots."""
+    """Records episodes (``info["episode_record"]`` at the last step) and supports exact snapshots.
+
+    With ``record_physics`` a record carries the physics state of every step and the episode's scene
+    (`core.rendering.capture_scene` after its reset), plain arrays that survive the vector env's copy of infos."""
 
     def __init__(self, env: gym.Env, *, record_physics: bool = False,
                  handles: Callable[[Any], tuple[Any, Any]] | None = None) -> None:
@@ -73,6 +76,7 @@ class TrackedEnv(gym.Wrapper):
         self._rew: list[float] = []
         self._succ: list[float] = []
         self._phys: list[np.ndarray] = []
+        self._scene: Scene | None = None
         self._last_obs: np.ndarray | None = None
 
     def _capture(self) -> None:
@@ -87,6 +91,8 @@ class TrackedEnv(gym.Wrapper):
         self._clear()
         obs, info = self.env.reset(seed=seed, options=options)
         self._last_obs = np.asarray(obs, dtype=np.float32)
+        if self.record_physics and self._handles is not None:  # what this reset wrote into the model
+            self._scene = capture_scene(self._handles(self.env)[0])
         self._capture()
         return obs, info
 
@@ -105,6 +111,7 @@ class TrackedEnv(gym.Wrapper):
                 "task_rewards": np.asarray(self._rew, dtype=np.float32),
                 "successes": np.asarray(self._succ, dtype=np.float32),
                 "physics": np.stack(self._phys[: len(self._obs)]) if self._phys else None,
+                "scene": self._scene,
             }
         else:
             self._capture()

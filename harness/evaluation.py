@@ -39,6 +39,8 @@ class Rollout:
     """Sum of the task rewards (accumulated in float64, as eval.csv has always been)."""
     physics: np.ndarray | None = None
     """float64[T, state_dim] physics states for re-rendering (when the env records them)."""
+    scene: dict[str, np.ndarray] | None = None
+    """The episode's scene (`core.rendering.Scene`), recorded with ``physics``."""
 
     @property
     def length(self) -> int:
@@ -77,7 +79,7 @@ def rollouts(agent: Any, env: TrackedEnv | VisualEnv, episodes: int, initial: di
         record = info["episode_record"]
         states = record["observations"]
         yield Rollout(states, np.asarray(obs, np.float32)[: states.shape[-1]], record["task_rewards"],
-                      record["successes"], total, record["physics"])
+                      record["successes"], total, record["physics"], record["scene"])
 
 
 def evaluate(agent: Any, env: TrackedEnv | VisualEnv, episodes: int, initial: dict[str, Any],

@@ -1,14 +1,16 @@
 """``harness inspect``: the states a trained run's rewards rank highest and lowest, as frames (fig:top_bottom_task_mvr).
 
 States come from the run's recordings (``<run>/recordings/*.mcap``, the latest ``episodes`` of them: observations,
-task rewards and physics states), or, when it has none, from ``episodes`` rollouts of its evaluation protocol.
+task rewards, physics states and the episode's scene), or, when it has none, from ``episodes`` rollouts of its
+evaluation protocol.
 Each state gets r_task (the reward of the transition taken from it) and the shaped reward r^M the agent learns
 from under the checkpoint's method (`harness.shaping.Shaping.per_transition`). The top-k and bottom-k states by
 each (at least ``min_gap`` steps apart within an episode, so one moment does not fill a row) are rendered from
-their physics states from one view and annotated with both rewards. The method's reference sequences
-(`RewardMethod.reference_sequences`, MVR's D_ref) follow as frame strips: the frames the VLM saw where the
-episode they came from was recorded, else (they keep observations only) a heat map of the observation vector
-over the sequence's steps. Outputs: one PNG and one self-contained HTML page (images embedded as base64 PNG).
+their physics states, each in its own episode's scene, from one view and annotated with both rewards. The
+method's reference sequences (`RewardMethod.reference_sequences`, MVR's D_ref) follow as frame strips: the frames
+the VLM saw where the episode they came from was recorded, else (they keep observations only) a heat map of the
+observation vector over the sequence's steps. Outputs: one PNG and one self-contained HTML page (images embedded
+as base64 PNG).
 """
 
 from __future__ import annotations
@@ -72,12 +74,17 @@ class States:
     physics: np.ndarray | None
     """float64[N, P] or None (then nothing can be rendered)."""
     source: str
+    scenes: list[dict[str, np.ndarray] | None]
+    """The scene of each episode used, in the order of ``part``."""
+    part: np.ndarray
+    """int64[N]: which entry of ``scenes`` a state's episode is."""
 
 
 def collect(trained: TrainedRun, episodes: int, log: Log = print) -> States:
     """The candidate states: the latest ``episodes`` recordings, else ``episodes`` rollouts (see the docstring)."""
     shaping = Shaping(trained.method)
     parts: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]] = []
+    scenes: list[dict[str, np.ndarray] | None] = []
     files = list_recordings(trained.path / "recordings")
     if files:
         files = sorted(files, key=lambda p: p.name)[-episodes:]
@@ -86,6 +93,10 @@ def collect(trained: TrainedRun, episodes: int, log: Log = print) -> States:
             rec = read_recording(f, decode_images=False)
             if rec.task_rewards is None or not len(rec.obs) or rec.physics_states is None:
                 continue
+            if rec.scene is None:
+                log(f"[notice] {f.name} holds no scene (recorded before episodes carried theirs): its frames are "
+                    "drawn in the model's compiled scene and may show other object placements")
+            scenes.append(rec.scene)
             obs = rec.obs.astype(np.float32)
             parts.append((_episode_of(f), obs, np.concatenate([obs[1:], obs[-1:]]), rec.task_rewards,
                           np.zeros(len(obs), np.float32), rec.physics_states))
@@ -98,6 +109,7 @@ def collect(trained: TrainedRun, episodes: int, log: Log = print) -> States:
         for i, ep in enumerate(trained.rollouts(episodes)):
             nxt = np.concatenate([ep.observations[1:], ep.final_observation[None]])
             parts.append((i, ep.observations, nxt, ep.task_rewards, ep.successes, ep.physics))
+            scenes.append(ep.scene)
         source = f"{episodes} rollouts of the evaluation protocol at step {trained.step:,}"
     shaped = [shaping.per_transition(o, n, r, s)[1] for _, o, n, r, s, _ in parts]
     return States(
@@ -107,7 +119,8 @@ def collect(trained: TrainedRun, episodes: int, log: Log = print) -> States:
         r_task=np.concatenate([np.asarray(r, np.float64) for _, _, _, r, _, _ in parts]),
         shaped=np.concatenate([np.asarray(s, np.float64) for s in shaped]),
         physics=np.concatenate([p for *_, p in parts]) if all(p is not None for *_, p in parts) else None,
-        source=source)
+        source=source, scenes=scenes,
+        part=np.concatenate([np.full(len(o), j, np.int64) for j, (_, o, *_) in enumerate(parts)]))
 
 
 def _episode_of(path: Path) -> int:
@@ -180,7 +193,7 @@ def reference_strips(trained: TrainedRun, refs: Sequence[ReferenceSequence], ren
                 frames = rec.frames[v][[inside[i] for i in pick]]
                 shows = f"the frames of recording {path.name} ({v}), what the VLM saw"
             elif rec.physics_states is not None and renderer is not None and len(rec.physics_states) > steps[-1]:
-                frames = np.stack([_render(renderer, rec.physics_states[s], view) for s in steps])
+                frames = np.stack([_render(renderer, rec.physics_states[s], view, rec.scene) for s in steps])
                 shows = f"states of recording {path.name} rendered from {view}"
         if frames is None:
             strips.append(Strip(heatmap(r.states, lo, hi), r.score, r.episode_index, r.start,
@@ -192,7 +205,10 @@ def reference_strips(trained: TrainedRun, refs: Sequence[ReferenceSequence], ren
     return strips
 
 
-def _render(renderer: SceneRenderer, state: np.ndarray, view: str) -> np.ndarray:
+def _render(renderer: SceneRenderer, state: np.ndarray, view: str, scene: dict[str, np.ndarray] | None,
+            ) -> np.ndarray:
+    """One state of an episode, drawn in that episode's scene."""
+    renderer.set_scene(scene)
     renderer.set_state(state)
     return renderer.render(view)
 
@@ -209,7 +225,8 @@ def ranked_frames(states: States, k: int, min_gap: int, renderer: SceneRenderer,
     for key, top, _ in GROUPS:
         idx = rank(getattr(states, key), states.episodes, states.steps, k, top, min_gap)
         assert states.physics is not None
-        rows.append([Frame(_render(renderer, states.physics[i], view), float(states.r_task[i]),
+        rows.append([Frame(_render(renderer, states.physics[i], view, states.scenes[int(states.part[i])]),
+                           float(states.r_task[i]),
                            float(states.shaped[i]), int(states.episodes[i]), int(states.steps[i])) for i in idx])
     return rows
 
@@ -302,9 +319,8 @@ def inspect_run(path: Path, k: int = 8, episodes: int = 20, out: Path | None = N
         states = collect(trained, episodes, log)
         if states.physics is None:
             raise RunDirError("the episodes carry no physics states: nothing can be rendered")
-        model, _ = trained.task.handles(trained.eval_env)
         r = trained.cfg.render
-        renderer = SceneRenderer(model, rig, r.width, r.height, r.visual)
+        renderer = SceneRenderer(trained.model, rig, r.width, r.height, r.visual)
         try:
             rows = ranked_frames(states, k, min_gap, renderer, view)
             refs = trained.method.reference_sequences()

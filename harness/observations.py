@@ -19,8 +19,8 @@ it), `VisualVecEnv` (an SB3 VecEnv wrapper: batches the frames, encodes, concate
 encoder, view and sizes one run's envs share).
 
 Frames are rendered from a copy of the live physics state (``mj_setState`` + ``mj_forward`` on the renderer's
-own ``MjData``), so rendering never changes a rollout, and with each env's own ``MjModel`` (MetaWorld moves
-bodies in the model at reset).
+own ``MjData``) and of the live scene (`capture_scene` of the env's model: MetaWorld moves bodies in the model at
+reset) on the renderer's own copy of the env's ``MjModel``, so rendering never changes a rollout.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
 
-from core.rendering import CameraRig, SceneRenderer, capture_state
+from core.rendering import CameraRig, SceneRenderer, capture_scene, capture_state
 from harness.config import ObsConfig
 from harness.encoders import make_encoder
 from harness.encoders.base import ImageEncoder
@@ -59,10 +59,11 @@ class FrameSource(gym.Wrapper):
     def frame(self) -> np.ndarray:
         """uint8[H, W, 3] of the env's current physics state from ``view``."""
         model, data = self._handles(self.env)
-        if self._renderer is None or self._renderer.model is not model:
+        if self._renderer is None or self._renderer.source_model is not model:
             if self._renderer is not None:
                 self._renderer.close()
             self._renderer = SceneRenderer(model, self.rig, self.width, self.height, self.visual)
+        self._renderer.set_scene(capture_scene(model))  # the live scene (MetaWorld moves bodies at reset)
         self._renderer.set_state(capture_state(model, data))
         self.frames_rendered += 1
         return self._renderer.render(self.view)

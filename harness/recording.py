@@ -8,9 +8,13 @@ One file per episode (``<run_dir>/recordings/episode_000042.mcap``), JSON-encode
   for re-rendering when given);
 - ``/segment_score``: ``mvr_harness.SegmentScore`` (start, length, view, score, backbone), stamped at
   the segment's start, so Foxglove can plot scores beside the frames;
-- an MCAP metadata record ``episode`` (prompt, backbone, task, whatever the caller adds).
-Message times are ``step * dt`` seconds. `read_recording` reads a file back into arrays and
-`list_recordings` lists a run's files (for ``harness show``).
+- ``/scene``: ``mvr_harness.Scene``, one message at step 0: what the episode's reset wrote into the model
+  (`core.rendering.capture_scene`), without which its physics states draw other objects' placements;
+- an MCAP metadata record ``episode`` (prompt, backbone, task, the run's ``env`` and ``render`` settings as
+  JSON, whatever the caller adds).
+Message times are ``step * dt`` seconds. `read_recording` reads a file back into arrays, `rerender` draws a
+recording's frames again from its states and scene alone, and `list_recordings` lists a run's files (for
+``harness show``).
 """
 
 from __future__ import annotations
@@ -28,8 +32,10 @@ from typing import Any
 
 import numpy as np
 
+from core.rendering import Scene, scene_from_json, scene_to_json
+
 RECORDINGS_DIR = "recordings"
-STATE_TOPIC, SCORE_TOPIC, CAMERA_PREFIX = "/state", "/segment_score", "/camera/"
+STATE_TOPIC, SCORE_TOPIC, SCENE_TOPIC, CAMERA_PREFIX = "/state", "/segment_score", "/scene", "/camera/"
 
 _TIME = {"type": "object", "title": "time", "properties": {
     "sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}}
@@ -50,6 +56,11 @@ STATE_SCHEMA: dict[str, Any] = {
         "task_reward": {"type": "number"},
         "physics": {"type": "array", "items": {"type": "number"}, "description": "physics state (re-rendering)"},
     },
+}
+SCENE_SCHEMA: dict[str, Any] = {
+    "title": "mvr_harness.Scene", "description": "Model fields the episode's reset wrote (object and goal placements)",
+    "type": "object",
+    "properties": {"timestamp": _TIME, "fields": {"type": "object", "description": "model field -> nested arrays"}},
 }
 SCORE_SCHEMA: dict[str, Any] = {
     "title": "mvr_harness.SegmentScore", "description": "A backbone's video-text score of one segment",
@@ -186,7 +197,8 @@ class EpisodeRecorder:
         self._schemas = {
             name: self._writer.register_schema(name, "jsonschema", json.dumps(schema).encode())
             for name, schema in (("foxglove.CompressedImage", COMPRESSED_IMAGE_SCHEMA),
-                                 ("mvr_harness.State", STATE_SCHEMA), ("mvr_harness.SegmentScore", SCORE_SCHEMA))
+                                 ("mvr_harness.State", STATE_SCHEMA), ("mvr_harness.SegmentScore", SCORE_SCHEMA),
+                                 ("mvr_harness.Scene", SCENE_SCHEMA))
         }
         self._channels: dict[str, int] = {}
         self._seq: dict[str, int] = {}
@@ -235,6 +247,10 @@ class EpisodeRecorder:
                 msg["physics"] = np.asarray(physics[i], dtype=np.float64).tolist()
             self._write(STATE_TOPIC, "mvr_harness.State", int(step), msg)
 
+    def add_scene(self, scene: Mapping[str, np.ndarray]) -> None:
+        """The episode's scene (`core.rendering.capture_scene` after its reset), at step 0."""
+        self._write(SCENE_TOPIC, "mvr_harness.Scene", 0, {"fields": scene_to_json(scene)})
+
     def add_segment_score(self, start: int, length: int, view: str, score: float, backbone: str = "") -> None:
         """A backbone's score of the segment ``[start, start + length)`` seen from ``view``.
 
@@ -260,14 +276,16 @@ class EpisodeRecorder:
 
 def record_episode(path: str | Path, *, frames: Mapping[str, Any], obs: np.ndarray,
                    task_rewards: np.ndarray | None = None, physics_states: np.ndarray | None = None,
-                   segment_scores: Sequence[SegmentScore] = (), metadata: Mapping[str, Any] | None = None,
-                   dt: float = 0.05, image_format: str = "png") -> Path:
+                   scene: Mapping[str, np.ndarray] | None = None, segment_scores: Sequence[SegmentScore] = (),
+                   metadata: Mapping[str, Any] | None = None, dt: float = 0.05, image_format: str = "png") -> Path:
     """Write a whole episode at once. ``frames``: view -> `SegmentFrames` (from harness.segments) or (steps, frames)."""
     with EpisodeRecorder(path, dt=dt, image_format=image_format, metadata=metadata) as rec:
         for view, item in frames.items():
             steps, imgs = (item.indices, item.frames) if hasattr(item, "indices") else item
             rec.add_frames(view, steps, np.asarray(imgs))
         rec.add_states(obs, task_rewards, physics_states)
+        if scene is not None:
+            rec.add_scene(scene)
         for s in segment_scores:
             rec.add_segment_score(s.start, s.length, s.view, s.score, s.backbone)
     return Path(path)
@@ -300,6 +318,8 @@ class Recording:
     obs: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     task_rewards: np.ndarray | None = None
     physics_states: np.ndarray | None = None
+    scene: Scene | None = None
+    """The episode's scene (None: recorded before scenes were; frames re-rendered from it may be wrong)."""
     segment_scores: list[SegmentScore] = field(default_factory=list)
     topics: list[str] = field(default_factory=list)
 
@@ -332,6 +352,8 @@ def read_recording(path: str | Path, *, decode_images: bool = True) -> Recording
                 images.setdefault(channel.topic.removeprefix(CAMERA_PREFIX), []).append((int(step), img))
             elif channel.topic == STATE_TOPIC:
                 states.append(msg)
+            elif channel.topic == SCENE_TOPIC:
+                rec.scene = scene_from_json(msg["fields"])
             elif channel.topic == SCORE_TOPIC:
                 rec.segment_scores.append(SegmentScore(msg["start"], msg["length"], msg["view"], msg["score"],
                                                        msg.get("backbone", "")))
@@ -355,3 +377,36 @@ def list_recordings(run_dir: str | Path) -> list[Path]:
     """Every ``.mcap`` file under a run directory (or a folder of runs), sorted by path."""
     root = Path(run_dir)
     return sorted(p for p in root.rglob("*.mcap") if p.is_file()) if root.is_dir() else []
+
+
+def rerender(rec: Recording, views: Sequence[str] | None = None, model: Any = None) -> dict[str, np.ndarray]:
+    """Draw a recording's frames again from its physics states and scene alone: view -> uint8[N, H, W, 3] at
+    ``rec.frame_steps[view]`` (every recorded view by default), with the task, env and render settings its
+    metadata names. Equal to the recorded frames (lossless formats) and to what the live env showed.
+    ``model``: the task's MjModel when the caller has one (any scene: it is copied); else one is built."""
+    import tasks as task_registry
+    from core.rendering import SceneRenderer
+    from harness.config import EnvConfig, RenderConfig
+
+    if rec.physics_states is None:
+        raise ValueError(f"{rec.path} holds no physics states: it cannot be re-rendered")
+    if rec.scene is None:
+        raise ValueError(f"{rec.path} holds no scene (it was recorded before episodes carried theirs): its states "
+                         "would be drawn with other objects' placements")
+    suite, _, name = rec.metadata.get("task", "").partition("/")
+    env_cfg = EnvConfig(**json.loads(rec.metadata["env"])) if "env" in rec.metadata else EnvConfig()
+    render = RenderConfig(**json.loads(rec.metadata["render"])) if "render" in rec.metadata else RenderConfig()
+    task = task_registry.get_task(suite, name).configured(env_cfg)
+    env = task.make_env(0) if model is None else None
+    try:
+        model = task.handles(env)[0] if env is not None else model
+        out: dict[str, np.ndarray] = {}
+        with SceneRenderer(model, task.camera_rig, render.width, render.height, render.visual) as renderer:
+            renderer.set_scene(rec.scene)
+            for view in list(views) if views is not None else rec.views:
+                steps = rec.frame_steps.get(view, np.zeros(0, np.int64))
+                out[view] = renderer.render_states(rec.physics_states[steps], view, rec.scene)
+        return out
+    finally:
+        if env is not None:
+            env.close()

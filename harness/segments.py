@@ -10,13 +10,14 @@ Conventions (tested exactly):
   64-step segment and 8 frames), ``middle`` ``(lo_i + hi_i - 1) // 2`` (InternVideo's evaluation
   ``get_frame_indices(..., 'middle')``; start + 3, 11, ..., 59) or ``center``
   ``start + floor((2*i + 1) * length / (2 * n_frames))`` (start + 4, 12, ..., 60).
-- Rendering replays recorded physics states in a `SceneRenderer` (its own MjData): each needed step is
+- Rendering replays recorded physics states in a `SceneRenderer` (its own model copy in the episode's scene, its
+  own MjData): each needed step is
   set and drawn once, even when overlapping segments (stride < length) share it, and no other step is.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -89,14 +90,17 @@ class SegmentFrames:
 
 
 def render_segments(renderer: SceneRenderer, physics_states: np.ndarray, views: str | Sequence[str], *,
-                    length: int = DEFAULT_LENGTH, stride: int = DEFAULT_LENGTH, n_frames: int = 8,
-                    align: Align = "start") -> dict[str, SegmentFrames]:
+                    scene: Mapping[str, np.ndarray] | None, length: int = DEFAULT_LENGTH,
+                    stride: int = DEFAULT_LENGTH, n_frames: int = 8, align: Align = "start",
+                    ) -> dict[str, SegmentFrames]:
     """Render only the sampled frames of every full segment, from one view or several (the all-view ablation).
 
-    ``physics_states``: float[T, state_dim] from `capture_state`, one per step. Each needed step's state is
-    loaded once and drawn from every requested view. Returns view -> `SegmentFrames`.
+    ``physics_states``: float[T, state_dim] from `capture_state`, one per step, and ``scene`` the episode's
+    (`capture_scene` after its reset; None only where the task's resets write nothing into the model). Each
+    needed step's state is loaded once and drawn from every requested view. Returns view -> `SegmentFrames`.
     """
     views = [views] if isinstance(views, str) else list(views)
+    renderer.set_scene(scene)
     starts, idx = segment_frame_indices(len(physics_states), length, stride, n_frames, align)
     drawn: dict[str, dict[int, np.ndarray]] = {v: {} for v in views}
     for step in np.unique(idx):

@@ -10,6 +10,7 @@ episodes of the run's evaluations.
 
 from __future__ import annotations
 
+import copy
 import zipfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
@@ -25,6 +26,7 @@ from harness import agents as agent_lib
 from harness.config import RunConfig, from_dict
 from harness.envs import TrackedEnv
 from harness.evaluation import Rollout, rollouts, success_bar
+from harness.observations import VisualEnv, build_visual
 from harness.runs import (
     CHECKPOINT_DIRS,
     CheckpointDamaged,
@@ -58,8 +60,11 @@ class TrainedRun:
     """The env step the checkpoint was written at."""
     scorer: VideoScorer | None
     """The run's backbone behind a scorer (None: the method has no backbone)."""
-    eval_env: TrackedEnv
+    eval_env: TrackedEnv | VisualEnv
+    """The run's evaluation env (with pixel observations: its visual layer around the `TrackedEnv`)."""
     eval_initial: dict[str, Any]
+    model: Any
+    """A copy of the task's MjModel as compiled (taken before any reset), for renderers; episodes bring scenes."""
 
     @property
     def label(self) -> str:
@@ -129,19 +134,23 @@ def load_trained(path: Path, checkpoint: str | None = None, *, record_physics: b
         raise RunDirError(f"{path}: method {cfg.method!r} has no backbone, so there is no VLM signal to analyze")
     ckpt, state = find_checkpoint(run, config_digest(cfg), checkpoint, log)
     record = method.needs_physics if record_physics is None else record_physics
-    eval_env = make_env_fn(task, cfg.seed + cfg.eval.seed_offset, record, False)()
+    # pixel observations (obs.visual): the policy acts on state + embedding, as in training; records keep states
+    visual = build_visual(cfg.obs, task, cfg.render.visual)
+    tracked = make_env_fn(task, cfg.seed + cfg.eval.seed_offset, record, False, visual)()
+    eval_env: TrackedEnv | VisualEnv = tracked if visual is None else visual.single_env(tracked)
     eval_initial = eval_env.snapshot()  # as a training session takes it: before anything touches the env
+    model = copy.copy(task.handles(tracked)[0])  # before any reset: the compiled scene (MjModel copies are deep)
     scorer = None
     try:
         if method.backbone is not None:
-            model, _ = task.handles(eval_env)
             scorer = VideoScorer(cfg, task, method.backbone, model, length=method.segment_length,
                                  stride=method.segment_stride, options=method.backbone_options,
                                  align=method.frame_align)
         method.setup(scorer.backbone.encode_text if scorer is not None else None)
         # the policy's networks do not depend on the buffer or the number of envs: a tiny buffer, one env
         agent_cfg = replace(cfg.agent, buffer_size=min(cfg.agent.buffer_size, max(cfg.agent.batch_size, 16)))
-        agent = agent_lib.build_agent(agent_cfg, DummyVecEnv([make_env_fn(task, cfg.seed, False, False)]),
+        venv = DummyVecEnv([make_env_fn(task, cfg.seed, False, False, visual)])
+        agent = agent_lib.build_agent(agent_cfg, venv if visual is None else visual.vec_env(venv),
                                       cfg.seed, cfg.steps or 0, cfg.env.n_envs, spec=agent_lib.agent_spec(cfg))
         try:
             agent_lib.load_agent_state(agent, ckpt / "agent.bin")
@@ -154,4 +163,4 @@ def load_trained(path: Path, checkpoint: str | None = None, *, record_physics: b
         if scorer is not None:
             scorer.close()
         raise
-    return TrainedRun(path, cfg, task, method, agent, ckpt, int(state["step"]), scorer, eval_env, eval_initial)
+    return TrainedRun(path, cfg, task, method, agent, ckpt, int(state["step"]), scorer, eval_env, eval_initial, model)

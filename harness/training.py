@@ -25,7 +25,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import tasks as task_registry
 from core.state_io import load_tree, save_tree
 from harness import agents as agent_lib
-from harness.config import RunConfig, check_devices
+from harness.config import RunConfig, check_devices, check_views
 from harness.envs import SuccessReward, TrackedEnv
 from harness.evaluation import evaluate, success_bar
 from harness.observations import VisualEnv, VisualObservations, VisualVecEnv, build_visual, observation_meta
@@ -34,13 +34,15 @@ from harness.runs import (
     RunDir,
     RunDirError,
     atomic_write_json,
-    clean_stale_tmp,
     column_name,
     config_digest,
     read_json,
     run_dir,
     run_lock,
+    scan_checkpoints,
     select_checkpoint,
+    settle_checkpoints,
+    write_failure,
 )
 from harness.shaping import Shaping
 from harness.video import VideoScorer
@@ -65,6 +67,7 @@ def build_method(cfg: RunConfig, task: TaskSpec) -> RewardMethod:
     """The run's reward method, from its registration."""
     info = cfg.method_info
     info.check_variant(cfg.variant)
+    check_views(cfg, task)
     return info.cls(cfg, task)
 
 
@@ -154,8 +157,10 @@ class HarnessCallback(BaseCallback):
 class TrainingSession:
     """All state of one run in progress: env, eval env, agent, method, counters and the run directory."""
 
-    def __init__(self, cfg: RunConfig, task: TaskSpec, run: RunDir) -> None:
+    def __init__(self, cfg: RunConfig, task: TaskSpec, run: RunDir, log: Any = print) -> None:
         self.cfg, self.task, self.run = cfg, task, run
+        self.log = log
+        """Where notices go (`train`'s ``log``): a damaged checkpoint a swap sets aside."""
         self.method = build_method(cfg, task)
         # visual observations: the agent sees concat(state, embedding), reward models the state part only
         self.visual = build_visual(cfg.obs, task, cfg.render.visual)
@@ -295,8 +300,10 @@ class TrainingSession:
 
     # --- checkpoints ---
     def checkpoint(self, step: int) -> None:
-        writer = CheckpointWriter(self.run)
+        """Write the checkpoint of ``step``; a full disk or a read-only folder is a one-line RunWriteError."""
+        writer: CheckpointWriter | None = None
         try:
+            writer = CheckpointWriter(self.run, self.log)
             agent_lib.save_agent_state(self.agent, writer.file("agent.bin"), self.policy_keys)
             if self.cfg.checkpoint.save_buffer and self.buffer is not None:
                 np.savez(writer.file("buffer.npz"), **self.buffer.state_arrays())
@@ -325,8 +332,11 @@ class TrainingSession:
                 "update_rows": len(self.run.read_updates()),
             }
             writer.commit(json.loads(json.dumps(state, default=_json_num)))
-        except BaseException:
-            writer.abort()
+        except BaseException as err:
+            if writer is not None:
+                writer.abort()  # what it wrote, unless complete; the last intact checkpoint was not touched
+            if isinstance(err, OSError) and (failure := write_failure(self.run, err, step)) is not None:
+                raise failure from None
             raise
         self.last_ckpt_step = step
 
@@ -349,6 +359,9 @@ class TrainingSession:
                 self.relay.load_state((ckpt / "relay.bin").read_bytes(), state["relay"], str(ckpt / "relay.bin"))
             if self.scorer is not None and state.get("scorer"):  # absent in checkpoints from before issue 14
                 self.scorer.load_state_dict(state["scorer"])
+        except agent_lib.UnsafeCheckpointError as err:  # never loaded, and no advice to load it trustingly
+            raise RunDirError(f"{err}; it was not loaded. Restore the run directory from a trusted copy, or rerun "
+                              "with --force to start the run over.") from None
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
             raise RunDirError(
                 f"checkpoint {ckpt} is unreadable or from another config ({type(err).__name__}: {err}). "
@@ -408,6 +421,8 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
     The run directory is locked while it trains (RunLocked, a RunDirError, when another process has it)."""
     check_devices(cfg)  # cuda without CUDA fails here, before a run directory exists
     task = task_registry.get_task(cfg.suite, cfg.task).configured(cfg.env)  # a missing asset fails here, at once
+    cfg.method_info.check_variant(cfg.variant)
+    check_views(cfg, task)  # a view the task's rig lacks fails before a run directory exists
     if cfg.steps is None:
         cfg = replace(cfg, steps=task.paper_budget)
     unit = agent_lib.rollout_transitions(cfg)  # the agent collects whole rollouts of this many transitions
@@ -440,24 +455,39 @@ def _skip_complete(run: RunDir, cfg: RunConfig, digest: str, log: Any) -> RunRes
 
 def _train_locked(cfg: RunConfig, task: TaskSpec, run: RunDir, digest: str, unit: int, force: bool, created: bool,
                   log: Any) -> RunResult:
-    """`train` once the run directory's lock is held: check what is there, then start, resume or skip."""
+    """`train` once the run directory's lock is held; a write that fails for a full disk or a read-only folder is
+    one line (a RunWriteError) saying what could not be written and the step the same command resumes from."""
+    try:
+        return _start_or_resume(cfg, task, run, digest, unit, force, created, log)
+    except OSError as err:
+        if (failure := write_failure(run, err)) is None:
+            raise
+        raise failure from None
+
+
+def _start_or_resume(cfg: RunConfig, task: TaskSpec, run: RunDir, digest: str, unit: int, force: bool,
+                     created: bool, log: Any) -> RunResult:
+    """Check what the run directory holds, then start, resume or skip."""
     if force:
         run.wipe()
     elif skipped := _skip_complete(run, cfg, digest, log):  # completed by another process before the lock
         return skipped
     chosen = None
     if not created:  # (a forced start wiped everything)
-        clean_stale_tmp(run)
-        chosen = select_checkpoint(run, digest, log)  # before config.json is rewritten: a mismatch changes nothing
+        scan = scan_checkpoints(run)  # a complete temp folder (a kill cut its swap short) is a candidate
+        # before config.json is rewritten: a mismatch changes nothing
+        chosen = select_checkpoint(run, digest, log, scan)
         if chosen is not None:
             run.check_results(chosen[1], f"{chosen[0].name}/")
         else:  # rows past the first checkpoint's step prove one was written: a fresh start would discard them
             run.check_fresh_start(min(int(cfg.steps or 0), -(-cfg.checkpoint.every // unit) * unit))
+        # the first writes: damaged copies set aside, the chosen checkpoint made checkpoint/, leftovers removed
+        chosen = settle_checkpoints(run, scan, chosen, log)
     try:
         run.create(cfg, task)
         # a fresh start clears what an attempt killed before its first checkpoint wrote (before the logger opens tb/)
         discarded = run.reset_results() if chosen is None else []
-        session = TrainingSession(cfg, task, run)
+        session = TrainingSession(cfg, task, run, log)
         run.set_meta("observation", observation_meta(task, session.visual))  # widths, encoder, what f(s) reads
     except BaseException:
         if created:  # a setup failure (missing weights, no GL) leaves no half-made run dir to trip the rerun

@@ -7,6 +7,8 @@ normalised video embedding, video-text similarity).
 
 from __future__ import annotations
 
+import json
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +23,10 @@ from tasks.base import TaskSpec
 
 
 class VideoScorer:
-    """Renders episodes from recorded physics states and scores their segments with a backbone."""
+    """Renders episodes from recorded physics states, each in its own scene, and scores their segments with a backbone.
+
+    ``model`` is copied by the renderer (its base scene: that model's as given); every episode is drawn in the
+    scene it carries."""
 
     def __init__(self, cfg: RunConfig, task: TaskSpec, backbone: str, model: Any, *, length: int = 64,
                  stride: int = 64, run_dir: Path | None = None, record: bool = False,
@@ -66,8 +71,8 @@ class VideoScorer:
             if ep.physics is None:
                 raise RuntimeError("this episode carries no physics states: the method must set needs_physics")
             n_frames = max(1, int(self.backbone.frames_per_clip))
-            frames = render_segments(self.renderer, ep.physics, views, length=length, stride=stride,
-                                     n_frames=n_frames, align=self.align)  # type: ignore[arg-type]
+            frames = render_segments(self.renderer, ep.physics, views, scene=ep.scene, length=length,
+                                     stride=stride, n_frames=n_frames, align=self.align)  # type: ignore[arg-type]
             scored = {}
             for v in views:
                 emb = self.backbone.encode_video(frames[v].frames)
@@ -88,10 +93,13 @@ class VideoScorer:
 
         name = self.backbone.display_name
         scores = [SegmentScore(s.start, length, s.view, s.score, name) for s in segments]
+        r = self.cfg.render
         record_episode(recording_path(self.run_dir, ep.index), frames=frames, obs=ep.observations,
-                       task_rewards=ep.task_rewards, physics_states=ep.physics, segment_scores=scores,
+                       task_rewards=ep.task_rewards, physics_states=ep.physics, scene=ep.scene,
+                       segment_scores=scores,
                        metadata={"task": self.task.key, "prompt": self.task.prompt, "backbone": name,
-                                 "end_step": str(ep.end_step)})
+                                 "end_step": str(ep.end_step), "env": json.dumps(asdict(self.cfg.env)),
+                                 "render": json.dumps({"width": r.width, "height": r.height, "visual": r.visual})})
 
     def state_dict(self) -> dict[str, Any]:
         """What shapes the scorer's future beyond the method: its backbone's state (the synthetic noise generator;

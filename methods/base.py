@@ -56,6 +56,9 @@ class Episode:
     """float32[T]: info["success"] per step (zeros where the task has no success flag)."""
     physics: np.ndarray | None = None
     """float64[T, state_dim]: recorded MuJoCo states after each step (for re-rendering), or None."""
+    scene: dict[str, np.ndarray] | None = None
+    """What the episode's reset wrote into the model (`core.rendering.Scene`), recorded with ``physics``: frames
+    are drawn in it."""
     end_step: int = 0
     """The run's env-step counter when the episode finished."""
 

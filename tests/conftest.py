@@ -10,10 +10,6 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettempdir(), "mvr-harness-test-jax-cache"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "-1")
-# The shared asset folder (HumanoidBench's ankle mesh), as the Makefile and CI export it, for a bare pytest too.
-SHARED = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared")
-if "MVR_HARNESS_ASSETS" not in os.environ and os.path.isdir(os.path.join(SHARED, "assets")):
-    os.environ["MVR_HARNESS_ASSETS"] = os.path.realpath(os.path.join(SHARED, "assets"))
 
 import contextlib  # noqa: E402
 from collections.abc import Iterator  # noqa: E402

@@ -71,6 +71,9 @@ ROWS = [
     row(["report", "{tmp}", "--min-seeds", "0"], "argument --min-seeds: must be an integer >= 1 (seeds per cell)"),
     # --- sweep: a --set that contradicts a dedicated flag names both; identity keys have their flags
     row([*SWEEP, "--budget", "paper", "--set", "budget=smoke"], "--set budget=smoke contradicts --budget paper"),
+    row([*SWEEP, "--gpus-per-run", "0.5"], "--gpus-per-run 0.5: only the ray backend places runs on a cluster or GPUs"),
+    row([*SWEEP, "--address", "auto"], "--address auto: only the ray backend places runs on a cluster or GPUs; add "
+        "--backend ray"),
     row([*SWEEP, "--steps", "1000", "--set", "steps=2000"], "--set steps=2000 contradicts --steps 1000"),
     row([*SWEEP, "--agents", "sac", "--set", "agent.name=tqc"], "--set agent.name=tqc contradicts --agents sac"),
     row([*SWEEP, "--agents", "sac,tqc", "--set", "agent.name=sac"],
@@ -225,7 +228,9 @@ ROWS = [
     row([*MVR, "--set", "mvr.states_per_segment=-1"], "mvr.states_per_segment must be >= 0, got -1"),
     row([*MVR, "--set", "mvr.segment_length=0"], "mvr.segment_length must be a positive integer, got 0"),
     row([*MVR, "--set", "mvr.device=gpu"], "mvr.device must be auto, cpu, cuda or cuda:N; got 'gpu'"),
-    row([*MVR, "--set", "mvr.views=az045"], "unknown view 'az045'; this rig has: az000, az090, az180, az270"),
+    row([*MVR, "--set", "mvr.views=az045"], "mvr.views: unknown view 'az045' for cw10/hammer; its rig has: "
+        "az000, az090, az180, az270"),
+    row([*MVR, "--set", "obs.visual=test:az045"], "obs.visual='test:az045': unknown view 'az045' for cw10/hammer"),
     # --- vlm-rm, roboclip, furl: the same kinds in their sections
     row([*METHOD("vlm-rm"), "--set", "vlm_rm.alpha=2"], "vlm_rm.alpha must be in [0.0, 1.0], got 2.0"),
     row([*METHOD("vlm-rm"), "--set", "vlm_rm.weight=-1"], "vlm_rm.weight must be >= 0, got -1.0"),
@@ -233,7 +238,10 @@ ROWS = [
     row([*METHOD("vlm-rm"), "--set", "vlm_rm.weight_decay=-1"], "vlm_rm.weight_decay must be >= 0, got -1.0"),
     row([*METHOD("vlm-rm"), "--set", "vlm_rm.hidden=0"], "vlm_rm.hidden must be a positive integer, got 0"),
     row([*METHOD("vlm-rm"), "--set", "vlm_rm.dataset_size=1e9"], "vlm_rm.dataset_size must be at most 100,000,000"),
-    row([*METHOD("vlm-rm"), "--set", "vlm_rm.view=az045"], "unknown view 'az045'; this rig has: az000"),
+    row([*METHOD("vlm-rm"), "--set", "vlm_rm.view=az045"], "vlm_rm.view: unknown view 'az045' for cw10/hammer; "
+        "its rig has: az000"),
+    row([*METHOD("roboclip"), "--set", "roboclip.view=top"], "roboclip.view: unknown view 'top' for cw10/"),
+    row([*METHOD("furl"), "--set", "furl.view=top"], "furl.view: unknown view 'top' for cw10/"),
     row([*METHOD("roboclip"), "--set", "roboclip.weight=-1"], "roboclip.weight must be >= 0, got -1.0"),
     row([*METHOD("roboclip"), "--set", "roboclip.task_reward_scale=-1"], "roboclip.task_reward_scale must be >= 0"),
     row([*METHOD("roboclip"), "--set", "roboclip.ppo_learning_rate=0"],

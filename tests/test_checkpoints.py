@@ -1,17 +1,36 @@
 """Checkpoints that prove themselves: digests verified on resume, the previous checkpoint as a fallback,
-the config that made a checkpoint, and a fresh start that leaves no rows of a killed attempt (issue 17)."""
+the config that made a checkpoint, and a fresh start that leaves no rows of a killed attempt (issue 17); no run lost
+to a kill in the swap after a fallback, a full disk or a read-only folder, or a forged agent file (issue 22)."""
 
 from __future__ import annotations
 
 import csv
+import errno
+import hashlib
+import io
 import json
+import os
+import re
 import shutil
+import tempfile
+from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import registered_toy, train_killed, train_killed_then_resumed
 
 from harness.config import resolve_config
-from harness.runs import CHECKPOINT_DIRS, RunDirError, json_digest, run_dir, verify_checkpoint
+from harness.runs import (
+    CHECKPOINT_DIRS,
+    TRASH_PREFIX,
+    CheckpointWriter,
+    RunDir,
+    RunDirError,
+    json_digest,
+    run_dir,
+    scan_checkpoints,
+    verify_checkpoint,
+)
 from harness.training import train
 
 TINY = {"method": "toy", "suite": "humanoid", "task": "stand", "env.n_envs": 2, "steps": 912, "eval.every": 304,
@@ -247,3 +266,356 @@ def test_a_damaged_run_directory_that_cannot_resume_is_refused_in_one_line(made,
     assert said in err and "--force" in err, err
     assert {p: p.read_bytes() for p in path.rglob("*") if p.is_file() and p.name != ".lock"} == {
         p: b for p, b in before.items() if p.name != ".lock"}  # nothing rewritten, nothing discarded
+
+
+# --- no run lost after a fallback; a full disk or a read-only folder resumes (issue 22) ---------------------------
+
+
+class Sigkill(BaseException):
+    """Stands in for a SIGKILL at a file event: the event does not happen, nor does any file event after it."""
+
+
+class FileEvents:
+    """The os.rename, os.replace and shutil.rmtree calls on a run directory's checkpoint folders, recorded in order as
+    ``op src -> dst`` (relative, random name parts as ``*``); ``kill=(event, nth)`` raises Sigkill at that event.
+    ``writes``: those calls on any of the run directory's files (config.json, eval.csv...), in order."""
+
+    def __init__(self, run_path, kill=None):
+        self.run_path, self.kill, self.seen, self.writes, self.dead = str(run_path), kill, [], [], False
+
+    def _name(self, path):
+        rel = os.path.relpath(os.fspath(path), self.run_path)
+        if rel.startswith(".."):
+            return None
+        if not rel.split(os.sep)[0].startswith(("checkpoint", ".checkpoint-", ".deleting-")):
+            return None
+        rel = re.sub(r"\.checkpoint-\w+", ".checkpoint-*", rel)
+        rel = re.sub(r"\.deleting-(checkpoint(?:\.prev)?)-\w+", r".deleting-\1-*", rel)
+        return re.sub(r"\.state\.json\.\w+\.tmp", ".state.json.*.tmp", rel)
+
+    def _event(self, op, *paths):
+        names = [self._name(p) for p in paths]
+        rels = [os.path.relpath(os.fspath(p), self.run_path) for p in paths]
+        if not any(r.startswith("..") for r in rels):
+            self.writes.append(f"{op} {' -> '.join(n or r for n, r in zip(names, rels, strict=True))}")
+        if all(n is None for n in names):
+            return
+        event = f"{op} {' -> '.join(n or os.fspath(p) for n, p in zip(names, paths, strict=True))}"
+        if self.dead:
+            raise Sigkill(event)
+        self.seen.append(event)
+        if self.kill == (event, self.seen.count(event)):
+            self.dead = True
+            raise Sigkill(event)
+
+    def install(self, mp):
+        rename, replace, rmtree = os.rename, os.replace, shutil.rmtree
+
+        def _rename(src, dst, *args, **kw):
+            self._event("rename", src, dst)
+            return rename(src, dst, *args, **kw)
+
+        def _replace(src, dst, *args, **kw):
+            self._event("replace", src, dst)
+            return replace(src, dst, *args, **kw)
+
+        def _rmtree(path, *args, **kw):
+            self._event("rmtree", path)
+            return rmtree(path, *args, **kw)
+
+        mp.setattr(os, "rename", _rename)
+        mp.setattr(os, "replace", _replace)
+        mp.setattr(shutil, "rmtree", _rmtree)
+
+
+STATE_WRITE = "replace .checkpoint-*/.state.json.*.tmp -> .checkpoint-*/state.json"
+FALLBACK_EVENTS = [  # the checkpoint file events of a resume that falls back to checkpoint.prev/ (304), to the end
+    "rename checkpoint -> checkpoint.damaged-1",  # the damaged newest checkpoint set aside, before anything else
+    "rename checkpoint.prev -> checkpoint",  # the intact one made checkpoint/
+    STATE_WRITE,  # step 608 complete (in its temp folder)
+    "rename checkpoint -> checkpoint.prev",  # 304, verified, demoted
+    "rename .checkpoint-* -> checkpoint",
+    STATE_WRITE,  # step 912 complete
+    "rename checkpoint.prev -> .deleting-checkpoint.prev-*",  # 304 out of the way once 608 verified
+    "rename checkpoint -> checkpoint.prev",
+    "rename .checkpoint-* -> checkpoint",
+    "rmtree .deleting-checkpoint.prev-*",
+]
+TIMING = ("wall_s", "relabel_s", "wall_time_s")
+
+
+def _results(path):
+    """eval.csv and updates.csv rows and summary.json, without wall-clock timings."""
+    summary = {k: v for k, v in json.loads((path / "summary.json").read_text()).items() if k not in TIMING}
+    return _rows(path), _rows(path, "updates.csv"), summary
+
+
+def _checkpoint_names(path):
+    return {p.name for p in path.iterdir() if "checkpoint" in p.name or p.name.startswith(TRASH_PREFIX)}
+
+
+def _fallback_copy(made, dest):
+    """The run killed after its second checkpoint, copied to ``dest``, with ``checkpoint/agent.bin`` damaged: a rerun
+    falls back to ``checkpoint.prev/`` (step 304). Returns (config, run path, the damaged file's bytes)."""
+    shutil.copytree(made[0] / "killed2", dest)
+    cfg = resolve_config({**TINY, "out": str(dest)})
+    path = run_dir(cfg)
+    _flip(path / "checkpoint" / "agent.bin")
+    return cfg, path, (path / "checkpoint" / "agent.bin").read_bytes()
+
+
+@pytest.fixture(scope="module")
+def fallback_resume(made, tmp_path_factory):
+    """The fallback resume run to its end, its file events recorded: (result, events, notes, path, damaged bytes)."""
+    with registered_toy(), pytest.MonkeyPatch.context() as mp:
+        cfg, path, damaged = _fallback_copy(made, tmp_path_factory.mktemp("fallback") / "run")
+        events, notes = FileEvents(path), []
+        events.install(mp)
+        result = train(cfg, log=notes.append)
+    return result, events, notes, path, damaged
+
+
+def test_a_fallback_sets_the_damaged_copy_aside_before_anything_else_and_never_demotes_it(made, fallback_resume):
+    result, events, notes, path, damaged = fallback_resume
+    assert result.status == "resumed"
+    assert any("checkpoint/agent.bin fails its sha256 check; resuming from checkpoint.prev/ (step 304)" in n
+               for n in notes), notes
+    assert any("the damaged checkpoint/ is set aside as checkpoint.damaged-1/ (kept for inspection" in n
+               for n in notes), notes
+    assert events.seen == FALLBACK_EVENTS
+    assert events.writes[:2] == FALLBACK_EVENTS[:2]  # the first writes: config.json is rewritten after them
+    assert "config.json" in events.writes[2]
+    assert (path / "checkpoint.damaged-1" / "agent.bin").read_bytes() == damaged  # kept, never a checkpoint again
+    assert _checkpoint_names(path) == {"checkpoint", "checkpoint.prev", "checkpoint.damaged-1"}
+    assert [verify_checkpoint(path / d)["step"] for d in CHECKPOINT_DIRS] == [912, 608]
+    assert _results(path) == _results(made[1])
+
+
+@pytest.mark.parametrize("k", range(len(FALLBACK_EVENTS)), ids=[f"{k}:{e}" for k, e in enumerate(FALLBACK_EVENTS)])
+def test_a_kill_at_any_file_event_after_a_fallback_keeps_a_verified_checkpoint_and_resumes_identically(
+        made, toy, tmp_path, k):
+    cfg, path, damaged = _fallback_copy(made, tmp_path / "run")
+    event = FALLBACK_EVENTS[k]
+    events = FileEvents(path, kill=(event, FALLBACK_EVENTS[:k + 1].count(event)))
+    with pytest.MonkeyPatch.context() as mp:
+        events.install(mp)
+        with pytest.raises(Sigkill):
+            train(cfg, log=lambda *_: None)
+    assert events.seen == FALLBACK_EVENTS[:k + 1]  # killed at that event, nothing after it
+    # CHECKPOINT_INVARIANT: the newest verified checkpoint is the latest completed one (none lost), damaged copy kept
+    latest = 304 + 304 * sum(k > i for i, e in enumerate(FALLBACK_EVENTS) if e == STATE_WRITE)
+    assert scan_checkpoints(RunDir(path)).intact[0][1]["step"] == latest
+    assert any(p.read_bytes() == damaged for p in path.rglob("agent.bin"))
+    notes = []
+    rerun = train(cfg, log=notes.append)  # the rerun of the same command
+    assert rerun.status == "resumed" and any(f"[resume] {path} from step {latest}" in n for n in notes), notes
+    assert _results(path) == _results(made[1])
+    assert _checkpoint_names(path) == {"checkpoint", "checkpoint.prev", "checkpoint.damaged-1"}
+    assert [verify_checkpoint(path / d)["step"] for d in CHECKPOINT_DIRS] == [912, 608]
+
+
+OLDER_HARNESS_LEFTOVERS = {  # what an older harness left when killed in the swap after a fallback (issue 22's trials)
+    "killed on the delete of checkpoint.prev/": "checkpoint",
+    "killed on the rename of checkpoint/ to checkpoint.prev/": "checkpoint.prev",
+}
+
+
+@pytest.mark.parametrize("trial", list(OLDER_HARNESS_LEFTOVERS))
+def test_a_complete_temp_folder_beside_only_a_damaged_copy_is_the_checkpoint_a_rerun_resumes_from(
+        made, toy, tmp_path, trial):
+    cfg, path = _copy_killed(made, 2, tmp_path)
+    shutil.copytree(path / "checkpoint", path / ".checkpoint-k1ll3d")  # the resumed run's complete checkpoint (608)
+    _flip(path / "checkpoint" / "agent.bin")
+    damaged = (path / "checkpoint" / "agent.bin").read_bytes()
+    shutil.rmtree(path / "checkpoint.prev")  # the intact copy (304), deleted by the old swap
+    (path / "checkpoint").rename(path / OLDER_HARNESS_LEFTOVERS[trial])
+    notes = []
+    rerun = train(cfg, log=notes.append)
+    assert rerun.status == "resumed", notes
+    assert any(".checkpoint-k1ll3d/ is a complete checkpoint whose swap into checkpoint/ was cut short; resuming "
+               "from .checkpoint-k1ll3d/ (step 608)" in n for n in notes), notes
+    assert any(f"the damaged {OLDER_HARNESS_LEFTOVERS[trial]}/ is set aside as checkpoint.damaged-1/" in n
+               for n in notes), notes
+    assert (path / "checkpoint.damaged-1" / "agent.bin").read_bytes() == damaged
+    assert _results(path) == _results(made[1])
+
+
+def test_damage_to_the_previous_checkpoint_alone_is_reported_when_noticed(made, toy, tmp_path):
+    cfg, path = _copy_killed(made, 2, tmp_path)
+    _flip(path / "checkpoint.prev" / "envs.npz")
+    damaged = (path / "checkpoint.prev" / "envs.npz").read_bytes()
+    notes = []
+    rerun = train(cfg, log=notes.append)
+    assert any("checkpoint.prev/envs.npz fails its sha256 check; resuming from checkpoint/ (step 608)" in n
+               for n in notes), notes
+    assert any("the damaged checkpoint.prev/ is set aside as checkpoint.damaged-1/" in n for n in notes), notes
+    assert rerun.status == "resumed" and _results(path) == _results(made[1])
+    assert (path / "checkpoint.damaged-1" / "envs.npz").read_bytes() == damaged
+
+
+def test_a_checkpoint_damaged_during_a_run_is_set_aside_by_the_next_swap_not_kept_as_the_previous_one(
+        made, toy, tmp_path, monkeypatch):
+    real = CheckpointWriter.commit
+
+    def commit_then_damage(self, state):
+        real(self, state)
+        if state["step"] == 608:
+            _flip(self.run.path / "checkpoint" / "agent.bin")
+
+    monkeypatch.setattr(CheckpointWriter, "commit", commit_then_damage)
+    notes = []
+    result = train(resolve_config({**TINY, "out": str(tmp_path / "run")}), log=notes.append)
+    assert any("checkpoint/agent.bin fails its sha256 check; set aside as checkpoint.damaged-1/ (kept for "
+               "inspection), checkpoint.prev/ kept" in n for n in notes), notes
+    names = _checkpoint_names(result.path)
+    steps = {d: json.loads((result.path / d / "state.json").read_text())["step"] for d in names}
+    assert steps == {"checkpoint": 912, "checkpoint.prev": 304, "checkpoint.damaged-1": 608}
+    assert verify_checkpoint(result.path / "checkpoint.prev")["step"] == 304
+    assert _results(result.path) == _results(made[1])
+
+
+def _arm_after_first_checkpoint(mp, path, failure):
+    """Make writes in run ``path`` fail as ``failure`` says once its first checkpoint is committed; returns the
+    dict that then holds that checkpoint's files (relative path -> bytes)."""
+    first = {}
+    commit = CheckpointWriter.commit
+
+    def committed(self, state):
+        commit(self, state)
+        if not first:
+            first.update({p.relative_to(path): p.read_bytes() for p in (path / "checkpoint").rglob("*") if p.is_file()})
+
+    mp.setattr(CheckpointWriter, "commit", committed)
+    inside = lambda folder: folder is not None and Path(folder).resolve().is_relative_to(path)  # noqa: E731
+    full = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))  # a failed write(): no file named
+    if failure == "disk full writing a checkpoint":  # buffer.npz half written, then the write fails
+        savez = np.savez
+
+        def savez_full(file, *args, **kw):
+            savez(file, *args, **kw)
+            if first and Path(file).name == "buffer.npz":
+                Path(file).write_bytes(Path(file).read_bytes()[: Path(file).stat().st_size // 2])
+                raise full
+
+        mp.setattr(np, "savez", savez_full)
+    elif failure == "disk full writing a table":  # the data of an atomic write does not reach the disk
+        fsync = os.fsync
+
+        def fsync_full(fd):
+            if first and inside(os.readlink(f"/proc/self/fd/{fd}")):
+                raise full
+            fsync(fd)
+
+        mp.setattr(os, "fsync", fsync_full)
+    else:  # read-only: the checkpoint's temp folder cannot be made (issue 22's case), or no file at all
+        mkdtemp, mkstemp = tempfile.mkdtemp, tempfile.mkstemp
+
+        def refused(kind, real):
+            def make(*args, dir=None, prefix=None, **kw):
+                if first and inside(dir) and (failure == "read-only run folder" or kind == "dir"):
+                    raise OSError(errno.EROFS, os.strerror(errno.EROFS), f"{dir}/{prefix}x7q2ab")
+                return real(*args, dir=dir, prefix=prefix, **kw)
+            return make
+
+        mp.setattr(tempfile, "mkdtemp", refused("dir", mkdtemp))
+        mp.setattr(tempfile, "mkstemp", refused("file", mkstemp))
+    return first
+
+
+WRITE_FAILURES = {  # failure -> the one line, {run} the run directory
+    "disk full writing a checkpoint": r"cannot write the checkpoint of step 608 in {run}/ \(No space left on device; "
+                                      r"it needs about \d+\.\d [kM]B, [\d.]+ [kMG]B free\): free some space, then "
+                                      r"rerun the same command: it resumes from the last checkpoint \(step 304\)",
+    "disk full writing a table": r"cannot write {run}/updates\.csv \(No space left on device; [\d.]+ [kMG]B free\): "
+                                 r"free some space, then rerun the same command: it resumes from the last checkpoint "
+                                 r"\(step 304\)",
+    "read-only checkpoint folder": r"cannot write the checkpoint of step 608 in {run}/ \(Read-only file system\): make "
+                                   r"{run} writable, then rerun the same command: it resumes from the last checkpoint "
+                                   r"\(step 304\)",
+    "read-only run folder": r"cannot write {run}/updates\.csv \(Read-only file system\): make {run} writable, then "
+                            r"rerun the same command: it resumes from the last checkpoint \(step 304\)",
+}
+
+
+@pytest.mark.parametrize("failure", list(WRITE_FAILURES))
+def test_a_full_disk_or_a_read_only_folder_exits_2_in_one_line_and_the_rerun_resumes_identically(
+        made, toy, tmp_path, capsys, failure):
+    from harness.cli import main
+
+    values = {**TINY, "out": str(tmp_path / "run")}
+    path = run_dir(resolve_config(values))
+    with pytest.MonkeyPatch.context() as mp:
+        first = _arm_after_first_checkpoint(mp, path, failure)
+        assert main(_cli_args(values)) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err and "Errno" not in err, err
+    assert re.fullmatch(r"harness run: error: " + WRITE_FAILURES[failure].format(run=re.escape(str(path))) + "\n",
+                        err), err
+    # nothing of the last intact checkpoint was touched, and nothing half-written is left
+    assert {p.relative_to(path): p.read_bytes() for p in (path / "checkpoint").rglob("*") if p.is_file()} == first
+    assert _checkpoint_names(path) == {"checkpoint"} and not list(path.glob(".*.tmp"))
+    assert main(_cli_args(values)) == 0  # space freed, the folder writable again: the same command
+    out = capsys.readouterr().out
+    assert f"[resume] {path} from step 304" in out, out
+    assert _results(path) == _results(made[1])
+
+
+class _Forged:
+    """A pickled object whose loading runs code (it would create ``marker``)."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return open, (self.marker, "w")
+
+
+SB3_RUN = {**TINY, "agent.backend": "sb3", "steps": 608}  # SB3 (torch) agents: agent.bin is a torch file
+
+
+@pytest.fixture(scope="module")
+def sb3_killed(tmp_path_factory):
+    """A tiny SB3-agent run killed after its first checkpoint (step 304)."""
+    root = tmp_path_factory.mktemp("sb3")
+    with registered_toy(), pytest.MonkeyPatch.context() as mp:
+        train_killed(resolve_config({**SB3_RUN, "out": str(root / "run")}), mp, after=1)
+    return root / "run"
+
+
+def _sb3_copy(sb3_killed, tmp_path):
+    shutil.copytree(sb3_killed, tmp_path / "run")
+    values = {**SB3_RUN, "out": str(tmp_path / "run")}
+    return values, run_dir(resolve_config(values)) / "checkpoint"
+
+
+def test_a_forged_torch_agent_file_is_not_a_safe_checkpoint_and_never_loaded(sb3_killed, toy, tmp_path, capsys):
+    import torch
+
+    from harness.cli import main
+
+    values, ckpt = _sb3_copy(sb3_killed, tmp_path)
+    marker = tmp_path / "code-ran"
+    buf = io.BytesIO()
+    torch.save({"policy": _Forged(str(marker))}, buf)
+    (ckpt / "agent.bin").write_bytes(buf.getvalue())
+    state = json.loads((ckpt / "state.json").read_text())
+    state["files"]["agent.bin"] = {"size": len(buf.getvalue()), "sha256": hashlib.sha256(buf.getvalue()).hexdigest()}
+    body = {k: v for k, v in state.items() if k != "digest"}
+    (ckpt / "state.json").write_text(json.dumps({**body, "digest": json_digest(body)}))
+    assert verify_checkpoint(ckpt)["step"] == 304  # the digests hold: only loading could tell
+    before = {p: p.read_bytes() for p in ckpt.rglob("*")}
+    assert main(_cli_args(values)) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert f"error: not a safe checkpoint (it would run code to load): {ckpt / 'agent.bin'}; it was not loaded" in err
+    assert "--force" in err and "weights_only" not in err, err
+    assert not marker.exists()  # no code of the file ran
+    assert {p: p.read_bytes() for p in ckpt.rglob("*")} == before
+
+
+def test_the_torch_agent_file_a_run_wrote_loads_weights_only_and_resumes(sb3_killed, toy, tmp_path, capsys):
+    from harness.cli import main
+
+    values, ckpt = _sb3_copy(sb3_killed, tmp_path)
+    assert main(_cli_args(values)) == 0
+    assert f"[resume] {ckpt.parent} from step 304" in capsys.readouterr().out

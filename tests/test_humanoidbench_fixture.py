@@ -17,14 +17,11 @@ from harness.config import EnvConfig
 from tasks.humanoid.catalog import TASK_TABLE
 from tasks.humanoid.env import H1Env
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
-FIXTURE = SHARED / "fixtures" / "humanoidbench" / "h1_transitions.npz"
+# HumanoidBench's recorded transitions ship with the tests (tests/data/humanoidbench/README.md), the ankle mesh with
+# the package (core/data/humanoidbench/): these tests run in any clone, offline.
+FIXTURE = Path(__file__).resolve().parent / "data" / "humanoidbench" / "h1_transitions.npz"
 NINE = ("stand", "walk", "run", "stair", "slide", "sit_simple", "sit_hard", "balance_simple", "balance_hard")
 MAX_DQPOS, MAX_DREWARD = 1e-4, 5e-5
-
-needs_shared = pytest.mark.skipif(not FIXTURE.is_file() or not (SHARED / "assets").is_dir(),
-                                  reason=f"no shared fixtures/assets at {SHARED} (CI has them)")
-
 
 @pytest.fixture(scope="module")
 def transitions() -> dict[str, np.ndarray]:
@@ -48,7 +45,6 @@ def replay(env: H1Env, rows: dict[str, np.ndarray], task: str) -> tuple[float, f
     return dq, dr, mismatches
 
 
-@needs_shared
 @pytest.mark.parametrize("task", NINE)
 def test_matches_humanoidbench_transitions(task: str, transitions: dict[str, np.ndarray]) -> None:
     env = H1Env(task, seed=0)
@@ -57,11 +53,11 @@ def test_matches_humanoidbench_transitions(task: str, transitions: dict[str, np.
     assert dq <= MAX_DQPOS and dr <= MAX_DREWARD and mismatches == 0, (task, dq, dr, mismatches)
 
 
-def test_fixture_covers_the_nine_tasks() -> None:
+def test_fixture_covers_the_nine_tasks(transitions: dict[str, np.ndarray]) -> None:
     assert set(NINE) <= {t.name for t in TASK_TABLE}
+    assert all(len(transitions[f"{task}/reward"]) > 100 for task in NINE)
 
 
-@needs_shared
 def test_humanoidbench_contacts_and_inertia() -> None:
     m = H1Env("stand", seed=0).model
     robot = [i for i in range(m.ngeom) if m.geom_bodyid[i] != 0]
@@ -77,7 +73,6 @@ def test_humanoidbench_contacts_and_inertia() -> None:
     assert float(m.body_subtreemass[1]) == pytest.approx(51.650, abs=1e-3)
 
 
-@needs_shared
 def test_menagerie_option_builds_and_is_recorded(transitions: dict[str, np.ndarray]) -> None:
     spec = tasks.get_task("humanoid", "stand")
     default = spec.configured(EnvConfig())
@@ -96,6 +91,7 @@ def test_missing_ankle_mesh_fails_the_run_at_once(monkeypatch: pytest.MonkeyPatc
                                                   capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.delenv(assets.ASSETS_ENV, raising=False)
     monkeypatch.setenv(assets.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setattr(assets, "PACKAGE_DATA", tmp_path / "no-package-data")  # as if the shipped copy were lost
     out = tmp_path / "runs"
     start = time.monotonic()
     rc = main(["run", "--suite", "humanoid", "--task", "stand", "--steps", "2000", "--out", str(out)])
@@ -110,7 +106,6 @@ def test_missing_ankle_mesh_fails_the_run_at_once(monkeypatch: pytest.MonkeyPatc
     assert "menagerie" in spec.env_version
 
 
-@needs_shared
 def test_meta_records_the_model_and_check_refuses_mixing(tmp_path: Path) -> None:
     import json
 

@@ -127,6 +127,9 @@ class CountingRenderer:
     def __init__(self, inner: SceneRenderer) -> None:
         self.inner, self.loaded = inner, []
 
+    def set_scene(self, scene: object) -> None:
+        self.inner.set_scene(scene)  # type: ignore[arg-type]
+
     def set_state(self, state: np.ndarray) -> None:
         self.loaded.append(state)
         self.inner.set_state(state)
@@ -138,8 +141,8 @@ class CountingRenderer:
 def test_render_segments_draws_only_the_sampled_frames(scene) -> None:  # noqa: ANN001
     renderer, states = scene
     counting = CountingRenderer(renderer)
-    out = render_segment_frames(counting, states, "az000", length=32, stride=32, n_frames=4,  # type: ignore[arg-type]
-                                align="center")
+    out = render_segment_frames(counting, states, "az000", scene=None, length=32,  # type: ignore[arg-type]
+                                stride=32, n_frames=4, align="center")
     assert out.starts.tolist() == [0, 32, 64]
     assert out.indices.tolist() == [[4, 12, 20, 28], [36, 44, 52, 60], [68, 76, 84, 92]]
     assert out.frames.shape == (3, 4, 24, 24, 3) and out.frames.dtype == np.uint8
@@ -156,7 +159,8 @@ def test_overlapping_segments_and_all_views_render_each_step_once(scene) -> None
     renderer, states = scene
     counting = CountingRenderer(renderer)
     views = ["az000", "az090", "top"]
-    out = render_segments(counting, states, views, length=32, stride=16, n_frames=4, align="start")  # type: ignore[arg-type]
+    out = render_segments(counting, states, views, scene=None, length=32, stride=16,  # type: ignore[arg-type]
+                          n_frames=4, align="start")
     assert set(out) == set(views)
     idx = out["top"].indices
     assert idx[:2].tolist() == [[0, 8, 16, 24], [16, 24, 32, 40]]

@@ -17,7 +17,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from test_backbones_clip import TINY_NAME, open_clip  # noqa: F401  (the tiny open_clip model and its fixture)
 
 from core.config import to_dict
-from core.rendering import SceneRenderer, capture_state
+from core.rendering import SceneRenderer, capture_scene, capture_state
 from harness.cli import main
 from harness.config import ObsConfig, resolve_config
 from harness.encoders import make_encoder
@@ -74,6 +74,7 @@ class _Twin:
 
     def observation(self, state: np.ndarray) -> np.ndarray:
         model, data = self.task.handles(self.env)
+        self.renderer.set_scene(capture_scene(model))  # the renderer draws on its own model copy: the live scene
         self.renderer.set_state(capture_state(model, data))
         frame = self.renderer.render("corner2")
         return np.concatenate([np.asarray(state, np.float32), self.encoder.encode(frame[None])[0]])

@@ -74,6 +74,53 @@ def test_an_internvideo_checkpoint_with_an_easydict_config_loads_and_reproduces_
     assert set(state) == set(src.model.state_dict())
 
 
+VENDORED_EASYDICT = '''
+class EasyDict(dict):
+    """A dict whose keys are attributes too, as InternVideo's vendored utils/easydict.py has it."""
+
+    def __init__(self, d=None, **kwargs):
+        super().__init__()
+        for k, v in {**(d or {}), **kwargs}.items():
+            setattr(self, k, v)
+
+    def __setattr__(self, name, value):
+        if isinstance(value, dict) and not isinstance(value, EasyDict):
+            value = EasyDict(value)
+        super().__setattr__(name, value)
+        super().__setitem__(name, value)
+
+    __setitem__ = __setattr__
+'''
+
+
+def test_internvideos_vendored_easydict_config_reads_as_a_mapping_without_importing_it(tmp_path) -> None:
+    """InternVideo's training code pickles its own copy of the class (``utils.easydict.EasyDict``)."""
+    from harness.backbones.checkpoint import _torch_load, plain_config
+
+    pkg = tmp_path / "src" / "utils"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "easydict.py").write_text(VENDORED_EASYDICT)
+    sys.path.insert(0, str(tmp_path / "src"))
+    try:
+        from utils.easydict import EasyDict  # type: ignore[import-not-found]
+
+        config = EasyDict({"model": {"vision_encoder": {"num_frames": 8}}, "lr": 4e-4, "batch_size": [64, 32]})
+        path = tmp_path / "internvideo.pth"
+        torch.save({"model": {"w": torch.ones(3)}, "config": config}, path)
+    finally:
+        sys.path.remove(str(tmp_path / "src"))
+        for name in ("utils.easydict", "utils"):
+            sys.modules.pop(name, None)
+    with pytest.raises(pickle.UnpicklingError, match="utils.easydict"):  # what a bare weights-only load does
+        torch.load(path, weights_only=True)
+    obj = plain_config(_torch_load(path, None))
+    assert "utils.easydict" not in sys.modules  # read as data, never imported or run
+    assert obj["config"] == {"model": {"vision_encoder": {"num_frames": 8}}, "lr": 4e-4, "batch_size": [64, 32]}
+    assert type(obj["config"]["model"]) is dict
+    assert set(read_state_dict(path)) == {"w"}
+
+
 def test_the_config_reads_as_plain_nested_dicts(tmp_path) -> None:
     from easydict import EasyDict
 

@@ -27,12 +27,14 @@ SHOWN_KEYS = 25
 """How many key names an error message lists per kind before summarising the rest."""
 
 
-CONFIG_CLASSES = {"easydict.EasyDict": collections.OrderedDict}
+CONFIG_CLASSES = {"easydict.EasyDict": collections.OrderedDict, "utils.easydict.EasyDict": collections.OrderedDict}
 """Config classes that training code pickles beside the weights, read as plain mappings without importing them.
 
-InternVideo's training code saves its ``config`` as an EasyDict (a dict subclass): torch's weights-only
-unpickler builds it as an OrderedDict (the one dict type it may fill and give attributes), and
-`plain_config` turns that into a dict. Any other class in a file is still refused, unexecuted."""
+InternVideo's training code saves its ``config`` as an EasyDict (a dict subclass): the pip package's
+(``easydict.EasyDict``) or the copy vendored in its ``Data/InternVid`` code (``from utils.easydict import
+EasyDict``, pickled as ``utils.easydict.EasyDict``). Torch's weights-only unpickler builds either as an
+OrderedDict (the one dict type it may fill and give attributes), and `plain_config` turns that into a dict. Any
+other class in a file is still refused, unexecuted."""
 
 
 class WeightsFileError(ValueError):

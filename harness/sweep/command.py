@@ -145,7 +145,7 @@ def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
     b.add_argument("--backend", choices=BACKENDS, default="local", help="local worker processes (default) or ray")
     b.add_argument("--workers", type=int, default=None,
                    help="local: runs at a time (default: usable cores // --cpus-per-run); ray local: cluster size")
-    b.add_argument("--address", default="auto", help="ray: auto, host:port, ray://host:port or local")
+    b.add_argument("--address", default=None, help="ray: auto (default), host:port, ray://host:port or local")
     b.add_argument("--cpus-per-run", type=int, default=1, help="cores (and threads) per run (default 1)")
     b.add_argument("--gpus-per-run", type=float, default=0.0, help="ray: GPUs per run, fractions share a GPU")
     b.add_argument("--retries", type=int, default=0, help="retries of a failed run (default 0)")
@@ -183,6 +183,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             raise SweepError(f"{name} must be >= {low}, got {value}")
     if not (math.isfinite(args.gpus_per_run) and args.gpus_per_run >= 0):
         raise SweepError(f"--gpus-per-run must be a finite number >= 0, got {args.gpus_per_run}")
+    if args.backend == "local":  # options of the ray backend would be ignored: refuse them instead
+        given = [f"--{n} {v}" for n, v, off in (("address", args.address, None),
+                                                 ("gpus-per-run", args.gpus_per_run, 0.0)) if v != off]
+        if given:
+            raise SweepError(f"{' and '.join(given)}: only the ray backend places runs on a cluster or GPUs; add "
+                             "--backend ray, or drop it (local runs use this machine; a run's GPU is vlm.device)")
+    args.address = args.address or "auto"
     if args.status and not _has_grid_options(args):
         store = StateStore.for_out(args.out or RunConfig().out)
         runs = _stored_runs(store)

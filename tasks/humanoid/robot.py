@@ -8,8 +8,9 @@ the pelvis ``subtreelinvel`` sensor. Nothing is written back to disk.
 Two collision models (``h1_model``): ``humanoidbench`` (the default) is HumanoidBench's ``h1_pos`` exactly,
 i.e. Menagerie's first ``unitree_h1`` release (spec section 3b): each link's own mesh as its collision geom,
 the hip-yaw cylinders, no contact excludes, HumanoidBench's ankle mesh (the asset
-``humanoidbench/h1_ankle_link.stl``, resolved by `core.assets`) and ankle inertial. ``menagerie`` keeps
-today's Menagerie collision primitives, ankle mesh and ankle inertia (only section 3's edits).
+``humanoidbench/h1_ankle_link.stl``, shipped as package data and resolved, sha256 checked, by `core.assets`) and
+ankle inertial. ``menagerie`` keeps today's Menagerie collision primitives, ankle mesh and ankle inertia (only
+section 3's edits).
 """
 
 from __future__ import annotations
@@ -93,8 +94,8 @@ def check_h1_model(h1_model: str) -> str:
 
 
 def ankle_mesh_path(h1_model: str = DEFAULT_H1_MODEL, explicit: str | os.PathLike | None = None) -> Path | None:
-    """The checked ankle-mesh file the model needs (None for ``menagerie``); raises
-    `core.assets.MissingAssetError` (naming the fetch command) when it is nowhere to be found."""
+    """The checked ankle-mesh file the model needs (None for ``menagerie``): ``explicit``, else the override folder,
+    the shipped copy or the cache; `core.assets.MissingAssetError` (naming the fetch command) when it is nowhere."""
     if check_h1_model(h1_model) == "menagerie":
         return None
     return resolve_asset(H1_ANKLE_MESH, explicit or None)
