@@ -22,8 +22,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import torch  # noqa: E402
 
-from harness.backbones import make_backbone  # noqa: E402
-from harness.backbones.viclip import VICLIP_CONFIGS, random_clips  # noqa: E402
+from vlm.backbones import make_backbone  # noqa: E402
+from vlm.backbones.viclip import VICLIP_CONFIGS, random_clips  # noqa: E402
 
 
 def clips_per_second(name: str, batch: int, n_batches: int, device: str) -> tuple[float, float]:

@@ -98,8 +98,8 @@ def part_tqc(sizes: dict[str, Any]) -> dict[str, Any]:
     import jax
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from harness.agents import build_agent
-    from harness.config import resolve_config
+    from runtime.agents import build_agent
+    from runtime.config import resolve_config
 
     s = sizes["tqc"]
     n_envs, obs_dim, act_dim = 8, 39, 4
@@ -169,8 +169,8 @@ def part_render(sizes: dict[str, Any]) -> dict[str, Any]:
 
 
 def _viclip(device: str, tiny_config: dict[str, Any], batch_size: int) -> Any:
-    from harness.backbones import make_backbone
-    from harness.backbones.viclip import VICLIP_L, ViCLIPConfig
+    from vlm.backbones import make_backbone
+    from vlm.backbones.viclip import VICLIP_L, ViCLIPConfig
 
     config = ViCLIPConfig(**tiny_config) if tiny_config else VICLIP_L
     return make_backbone("viclip-l", device=device, batch_size=batch_size, random_weights=True, config=config)
@@ -180,7 +180,7 @@ def part_viclip(sizes: dict[str, Any], device: str) -> dict[str, Any]:
     """Clips/s of ViCLIP-L (random weights) on ``device``: fp16 autocast on CUDA, as runs encode."""
     import torch
 
-    from harness.backbones.viclip import random_clips
+    from vlm.backbones.viclip import random_clips
 
     s = sizes["viclip"]
     t0 = _now()
@@ -228,10 +228,10 @@ def part_run(sizes: dict[str, Any], device: str, tiny: bool, out: Path) -> dict[
     """An MVR run on window-close with ViCLIP-L (random weights) under ``out``, timed by activity."""
     import jax
 
-    import harness.training as training
-    import harness.video as video
-    from harness.config import resolve_config
+    import runtime.training as training
+    import runtime.video as video
     from methods import METHODS
+    from runtime.config import resolve_config
 
     s = sizes["run"]
     timers = _Timers()
@@ -304,7 +304,7 @@ def part_run(sizes: dict[str, Any], device: str, tiny: bool, out: Path) -> dict[
         # after the first (compiling) update: fits and evaluations all fall in this window, taken out of the rate
         steady_s = max(1e-9, t0 + wall - marks["first_update_end"] - fits - evals)
         steady_rate = (s["steps"] - first_step) / steady_s
-        from harness.runs import RunDir
+        from runtime.runs import RunDir
 
         rows = [r for r in RunDir(Path(result.path)).read_updates() if np.isfinite(r.get("fit_s", np.nan))]
         n_fits = len(rows)  # updates.csv: the fits that ran (an update with too few segments is skipped)

@@ -30,10 +30,10 @@ def micro(obs_dim: int) -> None:
     import torch
     from gymnasium import spaces
 
-    from harness.agents import ShapedReplayBuffer
-    from harness.shaping import shaped_reward
     from methods.mvr.relevance import NumpyRelevance, RelevanceModel
     from methods.mvr.reward import TabulatedReward
+    from runtime.agents import ShapedReplayBuffer
+    from runtime.shaping import shaped_reward
 
     torch.manual_seed(0)
     f = NumpyRelevance(RelevanceModel(obs_dim))
@@ -92,8 +92,8 @@ def fit_epochs(sizes: list[int], obs_dim: int) -> None:
 
 def one_arm(method: str, task: str, steps: int, update_every: int) -> dict[str, Any]:
     """Train one arm in this process; its wall time and run directory."""
-    from harness.config import resolve_config
-    from harness.training import train
+    from runtime.config import resolve_config
+    from runtime.training import train
 
     common = {"task": task, "steps": steps, "log.progress": False, "log.tensorboard": False,
               "eval.every": 10 * steps, "checkpoint.every": 10 * steps}
@@ -106,7 +106,7 @@ def one_arm(method: str, task: str, steps: int, update_every: int) -> dict[str, 
 
 
 def report(arms: list[dict[str, Any]], steps: int) -> None:
-    from harness.runs import RunDir
+    from runtime.runs import RunDir
 
     walls = {a["method"]: a["wall"] for a in arms}
     for a in arms:

@@ -3,7 +3,7 @@
 A 500-step episode of random actions is recorded once (physics states via capture_state); each preset then
 replays recorded states and renders them, cycling through the four MVR azimuth views, in a renderer of its
 own (a fresh env per preset, since the "fast" preset edits the model's visual settings). Two numbers per
-preset: plain frames/s (set_state + render), and the segment pipeline of `harness.segments` (8 frames of
+preset: plain frames/s (set_state + render), and the segment pipeline of `runtime.segments` (8 frames of
 each 64-step segment, one view: what ViCLIP consumes per episode). Prints a markdown table.
 
     MUJOCO_GL=osmesa .venv/bin/python benchmarks/render_speed.py [--frames 200] [--size 224]
@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import core  # noqa: E402,F401  (GL backend before mujoco)
 from core.rendering import CameraRig, SceneRenderer, azimuth_views, capture_scene, capture_state  # noqa: E402
-from harness.segments import render_segments  # noqa: E402
+from runtime.segments import render_segments  # noqa: E402
 
 
 def make_env() -> tuple[Any, CameraRig, Any]:

@@ -30,8 +30,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
 
 import tasks  # noqa: E402
 from core.rendering import SceneRenderer  # noqa: E402
-from harness.config import EnvConfig  # noqa: E402
-from harness.envs import TrackedEnv  # noqa: E402
+from runtime.config import EnvConfig  # noqa: E402
+from runtime.envs import TrackedEnv  # noqa: E402
 
 SIZE = 224
 TOL = 2

@@ -25,8 +25,8 @@ def bare_sbx(task: str, steps: int, learning_starts: int, seed: int = 0) -> floa
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     import tasks
-    from harness.agents import linear_schedule
-    from harness.config import AgentConfig
+    from runtime.agents import linear_schedule
+    from runtime.config import AgentConfig
 
     spec = tasks.get_task("cw10", task)
     a = AgentConfig()
@@ -47,8 +47,8 @@ def bare_sbx(task: str, steps: int, learning_starts: int, seed: int = 0) -> floa
 
 def harness_run(task: str, steps: int, learning_starts: int, seed: int = 0) -> tuple[float, float]:
     """(total wall, wall of the final evaluation + checkpoint) of one `harness run` in-process."""
-    from harness import training
-    from harness.config import resolve_config
+    from runtime import training
+    from runtime.config import resolve_config
 
     out = tempfile.mkdtemp(prefix="bench-harness-")
     cfg = resolve_config({"task": task, "seed": seed, "steps": steps, "agent.learning_starts": learning_starts,

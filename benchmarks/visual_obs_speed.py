@@ -1,7 +1,7 @@
 """Env steps/s of the training vector env with and without visual observations (``obs.visual``), on CPU.
 
-The harness's own pieces: `harness.training.make_env_fn` envs in a DummyVecEnv (``--envs``, default 8 as the
-paper's runs), plain or wrapped by `harness.observations.VisualVecEnv` (one view rendered per env per step, all
+The harness's own pieces: `runtime.training.make_env_fn` envs in a DummyVecEnv (``--envs``, default 8 as the
+paper's runs), plain or wrapped by `runtime.observations.VisualVecEnv` (one view rendered per env per step, all
 frames encoded in one batch); uniform random actions (MetaWorld episodes last 500 steps, so a short run has no
 reset: an ended episode adds one frame, encoded in a batch of its own).
 Encoders: ``none`` (state observations), ``test`` (fixed random projection) and ``r3m-18`` with random weights
@@ -35,10 +35,10 @@ def bench(encoder_name: str, task: Any, n_envs: int, steps: int, size: int) -> d
     """Time ``steps`` vector-env steps (after one warm-up step) with ``encoder_name`` ('none': no wrapper)."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from harness.config import ObsConfig
-    from harness.encoders import make_encoder
-    from harness.observations import VisualObservations
-    from harness.training import make_env_fn
+    from runtime.config import ObsConfig
+    from runtime.observations import VisualObservations
+    from runtime.training import make_env_fn
+    from vlm.encoders import make_encoder
 
     visual = None
     spent = {"encode": 0.0}

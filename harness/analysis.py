@@ -6,7 +6,7 @@ real backbones see rendered frames), cut into the method's segments. Per traject
 
 - f^VLM: the mean over its segments (and views) of the backbone's video-text similarity;
 - the method's learned per-state signals (`RewardMethod.state_signals`; MVR: f^MVR = f(s)), trajectory means;
-- r^M: the shaped reward the agent learns from, per transition (`harness.shaping.Shaping.per_transition`:
+- r^M: the shaped reward the agent learns from, per transition (`runtime.shaping.Shaping.per_transition`:
   eq. (8), or the method's batch reward), trajectory mean; and r_VLM itself;
 - success: the final step's flag, or return >= the task's success bar where it has none (humanoid);
 - r_task: the return (the trajectory mean gives the same correlations when episodes have equal length);
@@ -29,12 +29,12 @@ from typing import Any
 
 import numpy as np
 
-from harness.evaluation import LAST_STEPS, Rollout
-from harness.runs import RunDir, RunDirError, atomic_write_json, atomic_write_text
-from harness.shaping import Shaping
 from harness.trained import TrainedRun, load_trained
 from methods.base import Episode, Segment
 from methods.common import pearson
+from runtime.evaluation import LAST_STEPS, Rollout
+from runtime.runs import RunDir, RunDirError, atomic_write_json, atomic_write_text
+from runtime.shaping import Shaping
 
 Log = Callable[[str], Any]
 MIN_SEGMENTS = 3

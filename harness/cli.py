@@ -13,10 +13,10 @@ from typing import Any, NoReturn
 from core.assets import AssetError
 from core.config import ConfigError, parse_set_args, to_dict, writable_dir
 from core.registry import UnknownNameError
-from harness.backbones.checkpoint import WeightsFileError
-from harness.backbones.weights import MissingWeightsError, one_line
-from harness.config import AGENT_NAMES, all_keys, resolve_config
-from harness.runs import RunDirError
+from runtime.config import AGENT_NAMES, all_keys, resolve_config
+from runtime.runs import RunDirError
+from vlm.backbones.checkpoint import WeightsFileError
+from vlm.backbones.weights import MissingWeightsError, one_line
 
 LIST_KINDS = ("suites", "tasks", "methods", "variants", "agents", "backbones", "encoders")
 
@@ -164,7 +164,7 @@ def _add_optional_commands(sub: Any) -> None:
     add_assets_cli(sub)
     add_doctor_cli(sub)
     try:
-        from harness.backbones import weights as weights_mod
+        from vlm.backbones import weights as weights_mod
     except ImportError:
         return
     if hasattr(weights_mod, "add_weights_cli"):
@@ -206,8 +206,8 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def cmd_list(args: argparse.Namespace) -> int:
     import tasks
-    from harness.agents import AGENTS
     from methods import METHODS
+    from runtime.agents import AGENTS
 
     rows: list[tuple[str, str]] = []
     if args.kind == "suites":
@@ -223,12 +223,12 @@ def cmd_list(args: argparse.Namespace) -> int:
         rows = [(e.name, e.description) for e in AGENTS.entries()]
     elif args.kind == "backbones":
         try:
-            from harness.backbones import BACKBONES
+            from vlm.backbones import BACKBONES
         except ImportError:
             raise CliError("no backbones are installed in this version of the harness") from None
         rows = [(e.name, e.description) for e in BACKBONES.entries()]
     elif args.kind == "encoders":
-        from harness.encoders import CLIP_PATTERN, ENCODERS
+        from vlm.encoders import CLIP_PATTERN, ENCODERS
 
         rows = [(e.name, e.description) for e in ENCODERS.entries()]
         rows.append((CLIP_PATTERN, "open_clip image tower of any CLIP backbone, normalised (obs.visual=clip:...)"))
@@ -240,7 +240,7 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     import tasks
-    from harness.training import train
+    from runtime.training import train
 
     overrides = _overrides(args)
     suite = str(overrides.get("suite", "cw10"))

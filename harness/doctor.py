@@ -3,7 +3,7 @@
 It probes (`collect`) the JAX backend and devices the agent trains on, torch's device and CUDA/cuDNN versions for
 the VLM, the offscreen GL backend with a test render, cores and CPU affinity, where VLM weights and data assets
 resolve from, and the versions of the libraries pyproject.toml pins; it builds a tiny SBX agent and the default
-suites' envs, and checks `harness.agents.LIBRARY_INTERNALS` on the agent. `findings` turns the facts into one
+suites' envs, and checks `runtime.agents.LIBRARY_INTERNALS` on the agent. `findings` turns the facts into one
 warning line per mismatch (a CUDA torch beside a CPU jaxlib, no GL, a version outside its pin, ...) and an error
 line for each thing that stops a default run; the exit status is 1 when there is an error, else 0.
 """
@@ -30,7 +30,7 @@ VERSIONED = ("sbx-rl", "stable-baselines3", "sb3-contrib", "jax", "jaxlib", "fla
              "metaworld", "gymnasium", "dm-control", "numpy")
 """The libraries whose versions doctor shows beside their pyproject.toml requirement."""
 CONTRACT_PINNED = ("sbx-rl", "stable-baselines3", "sb3-contrib")
-"""Pinned because harness/agents.py relies on their internals (tests/test_sb3_contract.py)."""
+"""Pinned because runtime/agents.py relies on their internals (tests/test_sb3_contract.py)."""
 JAX_CUDA_PLUGINS = ("jax-cuda12-plugin", "jax-cuda13-plugin")
 RENDER_SIZE = 224
 FIX_CUDA = "make install ACCEL=cuda"
@@ -281,7 +281,7 @@ def probe_gl(facts: Facts, size: int = RENDER_SIZE) -> None:
 
 
 def _weight_where(path: Path, spec: Any) -> str:
-    from harness.backbones.weights import weights_dir
+    from vlm.backbones.weights import weights_dir
 
     if os.environ.get(spec.env_var) and Path(os.environ[spec.env_var]).expanduser() == path:
         return f"${spec.env_var}"
@@ -295,8 +295,8 @@ def _weight_where(path: Path, spec: Any) -> str:
 def probe_weights(facts: Facts) -> None:
     """Each backbone's weights (viclip-l: either official file), the S3D dictionary and the ViCLIP tokenizer's
     vocabulary: where each resolves, or its fetch command."""
-    from harness.backbones import BACKBONES
-    from harness.backbones.weights import (
+    from vlm.backbones import BACKBONES
+    from vlm.backbones.weights import (
         BACKBONE_WEIGHTS,
         KNOWN_WEIGHTS,
         resolve_backbone_weights,
@@ -369,8 +369,8 @@ def _tiny_agent() -> Any:
     import gymnasium as gym
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from harness.agents import build_agent
-    from harness.config import resolve_config
+    from runtime.agents import build_agent
+    from runtime.config import resolve_config
 
     cfg = resolve_config({"agent.net_arch": "8", "agent.buffer_size": 256, "agent.batch_size": 8,
                           "env.n_envs": 2}).agent
@@ -383,7 +383,7 @@ def _tiny_agent() -> Any:
 def check_internals(objects: list[Any]) -> tuple[int, list[str]]:
     """(entries checked, ``Class.name`` missing) of `LIBRARY_INTERNALS` on ``objects`` (an agent and its parts);
     entries no object is an instance of are left to tests/test_sb3_contract.py."""
-    from harness.agents import LIBRARY_INTERNALS
+    from runtime.agents import LIBRARY_INTERNALS
 
     checked, missing = 0, []
     for entry in LIBRARY_INTERNALS:
@@ -413,7 +413,7 @@ def probe_runs(facts: Facts) -> None:
     def env(suite: str, task: str) -> Callable[[], None]:
         def build() -> None:
             import tasks
-            from harness.config import EnvConfig
+            from runtime.config import EnvConfig
 
             e = tasks.get_task(suite, task).configured(EnvConfig()).make_env(0)
             e.reset(seed=0)
@@ -508,7 +508,7 @@ def findings(f: Facts) -> list[Finding]:
             error(f"{p.what} could not be built: {p.error}")
     if f.internals_missing:
         error(f"SB3/SBX internals the harness relies on are missing: {', '.join(f.internals_missing)} "
-              "(harness.agents.LIBRARY_INTERNALS; install the pinned versions: make install)")
+              "(runtime.agents.LIBRARY_INTERNALS; install the pinned versions: make install)")
     if f.affinity and f.cpus and len(f.affinity) < f.cpus:
         warn(f"this process may use {len(f.affinity)} of {f.cpus} CPUs (affinity): runs here are slower and not "
              "bitwise comparable with unpinned ones")

@@ -4,7 +4,7 @@ States come from the run's recordings (``<run>/recordings/*.mcap``, the latest `
 task rewards, physics states and the episode's scene), or, when it has none, from ``episodes`` rollouts of its
 evaluation protocol.
 Each state gets r_task (the reward of the transition taken from it) and the shaped reward r^M the agent learns
-from under the checkpoint's method (`harness.shaping.Shaping.per_transition`). The top-k and bottom-k states by
+from under the checkpoint's method (`runtime.shaping.Shaping.per_transition`). The top-k and bottom-k states by
 each (at least ``min_gap`` steps apart within an episode, so one moment does not fill a row) are rendered from
 their physics states, each in its own episode's scene, from one view and annotated with both rewards. The
 method's reference sequences (`RewardMethod.reference_sequences`, MVR's D_ref) follow as frame strips: the frames
@@ -26,12 +26,12 @@ from typing import Any
 import numpy as np
 
 from core.rendering import SceneRenderer
-from harness.recording import encode_png, list_recordings, read_recording, recording_path
-from harness.runs import RunDirError, atomic_write_json, atomic_write_text
-from harness.segments import frame_indices
-from harness.shaping import Shaping
 from harness.trained import TrainedRun, load_trained
 from methods.base import ReferenceSequence
+from runtime.recording import encode_png, list_recordings, read_recording, recording_path
+from runtime.runs import RunDirError, atomic_write_json, atomic_write_text
+from runtime.segments import frame_indices
+from runtime.shaping import Shaping
 
 Log = Callable[[str], Any]
 STRIP_FRAMES = 8

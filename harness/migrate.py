@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from core.registry import UnknownNameError
-from harness.runs import LABEL_SEP, META_SCHEMA, RunDirError, atomic_write_json, method_meta, read_json, task_meta
+from runtime.runs import LABEL_SEP, META_SCHEMA, RunDirError, atomic_write_json, method_meta, read_json, task_meta
 
 
 def run_dirs(root: Path) -> list[Path]:

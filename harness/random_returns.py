@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from harness.config import EnvConfig
-from harness.runs import atomic_write_json, git_commit
 from reports.normalisation import RANDOM_RETURNS
+from runtime.config import EnvConfig
+from runtime.runs import atomic_write_json, git_commit
 from tasks import get_task, suite_tasks
 
 

@@ -6,9 +6,9 @@ from pathlib import Path
 
 from core.config import ConfigError
 from core.registry import UnknownNameError
-from harness.agents import agent_kind
-from harness.config import from_dict
-from harness.runs import RunDir, RunDirError, column_name, latest_checkpoint, lock_holder, read_json
+from runtime.agents import agent_kind
+from runtime.config import from_dict
+from runtime.runs import RunDir, RunDirError, column_name, latest_checkpoint, lock_holder, read_json
 
 
 def _status(run: RunDir) -> tuple[str, int, int]:

@@ -3,7 +3,7 @@
 Nothing in the run directory is written or locked. The agent is rebuilt from the run's config (with a replay
 buffer of a few transitions: its contents are not needed) and its parameters and the method's state are loaded
 from a verified checkpoint, the newest intact one unless another is named. Rollouts follow the evaluation
-protocol (`harness.evaluation.rollouts`): the eval env seeded ``seed + eval.seed_offset``, restored to its
+protocol (`runtime.evaluation.rollouts`): the eval env seeded ``seed + eval.seed_offset``, restored to its
 initial snapshot, the run's ``eval.deterministic`` policy; so the first ``eval.episodes`` rollouts are the
 episodes of the run's evaluations.
 """
@@ -22,12 +22,13 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import tasks as task_registry
 from core.config import ConfigError
 from core.state_io import load_tree
-from harness import agents as agent_lib
-from harness.config import RunConfig, from_dict
-from harness.envs import TrackedEnv
-from harness.evaluation import Rollout, rollouts, success_bar
-from harness.observations import VisualEnv, build_visual
-from harness.runs import (
+from methods.base import RewardMethod
+from runtime import agents as agent_lib
+from runtime.config import RunConfig, from_dict
+from runtime.envs import TrackedEnv
+from runtime.evaluation import Rollout, rollouts, success_bar
+from runtime.observations import VisualEnv, build_visual
+from runtime.runs import (
     CHECKPOINT_DIRS,
     CheckpointDamaged,
     RunDir,
@@ -38,9 +39,8 @@ from harness.runs import (
     select_checkpoint,
     verify_checkpoint,
 )
-from harness.training import build_method, make_env_fn
-from harness.video import VideoScorer
-from methods.base import RewardMethod
+from runtime.training import build_method, make_env_fn
+from runtime.video import VideoScorer
 from tasks.base import TaskSpec
 
 Log = Callable[[str], Any]

@@ -162,7 +162,7 @@ class ReferenceSequence:
 FRAME_ALIGNS = ("start", "middle", "center")
 """Where each of a clip's n frames sits in its bin of length L/n: its first step (MVR's code, InternVideo's
 ``frames2tensor`` demo, RoboCLIP's every-4th), InternVideo's evaluation ``'middle'`` ((first + last) // 2),
-or the bin's centre (first + L / 2n). harness/segments.py computes the indices."""
+or the bin's centre (first + L / 2n). runtime/segments.py computes the indices."""
 
 
 def check_frame_align(section: Any) -> None:

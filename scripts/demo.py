@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import sys
 
-from harness.backbones.weights import MissingWeightsError, resolve_backbone_weights
 from harness.cli import main as harness_main
+from vlm.backbones.weights import MissingWeightsError, resolve_backbone_weights
 
 OUT = "runs/demo"
 RUN = f"{OUT}/cw10/window-close/mvr/seed0"

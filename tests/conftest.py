@@ -30,7 +30,7 @@ class Killed(Exception):
 
 def train_killed(cfg, monkeypatch, after: int = 1) -> None:
     """Train ``cfg`` and kill it right after its ``after``-th checkpoint (0: at the first, before writing it)."""
-    from harness.training import TrainingSession, train
+    from runtime.training import TrainingSession, train
 
     real = TrainingSession.checkpoint
     count = {"n": 0}
@@ -51,7 +51,7 @@ def train_killed(cfg, monkeypatch, after: int = 1) -> None:
 
 def train_killed_then_resumed(cfg, monkeypatch, after: int = 1, log=lambda *_: None):
     """`train_killed`, then rerun it; returns the rerun's RunResult."""
-    from harness.training import train
+    from runtime.training import train
 
     train_killed(cfg, monkeypatch, after)
     return train(cfg, log=log)
@@ -124,8 +124,8 @@ class Toy(RewardMethod):
 @contextlib.contextmanager
 def registered_toy() -> Iterator[Any]:
     """The toy method registered as ``toy`` inside the block (for fixtures wider than one test)."""
-    from harness.config import config_class
     from methods import METHODS
+    from runtime.config import config_class
 
     METHODS.register("toy", Toy, config=ToyConfig, variants=("double",), title="Toy",
                      description="a method defined in a test")

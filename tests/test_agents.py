@@ -16,7 +16,7 @@ from sbx.sac.policies import SACPolicy, SimbaSACPolicy
 from sbx.tqc.policies import SimbaTQCPolicy, TQCPolicy
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from harness.agents import (
+from runtime.agents import (
     AGENTS,
     ObsNormalizer,
     ShapedReplayBuffer,
@@ -25,7 +25,7 @@ from harness.agents import (
     load_agent_state_bytes,
     relay_config,
 )
-from harness.config import AGENT_NAMES, AGENT_PRESETS, AgentConfig, ConfigError, resolve_config
+from runtime.config import AGENT_NAMES, AGENT_PRESETS, AgentConfig, ConfigError, resolve_config
 
 BUILT = {"tqc": (sbx.TQC, TQCPolicy), "sac": (sbx.SAC, SACPolicy), "simba-tqc": (sbx.TQC, SimbaTQCPolicy),
          "simba-sac": (sbx.SAC, SimbaSACPolicy), "crossq": (sbx.CrossQ, CrossQPolicy),
@@ -234,7 +234,7 @@ def test_list_agents_prints_every_agent_with_one_line(capsys):
 
 def test_runs_made_before_these_options_keep_their_ids():
     from core.config import to_dict
-    from harness.runs import LATER_DEFAULTS, config_digest
+    from runtime.runs import LATER_DEFAULTS, config_digest
 
     for over in ({}, {"method": "mvr", "agent.name": "sac"}):
         cfg = to_dict(resolve_config(over))

@@ -25,16 +25,16 @@ from harness.analysis import (
     trajectory,
 )
 from harness.cli import main
-from harness.config import resolve_config
-from harness.envs import TrackedEnv
-from harness.evaluation import Rollout, evaluate
 from harness.inspection import Frame, Strip, inspect_run, rank, write_html, write_png
-from harness.recording import record_episode, recording_path
-from harness.runs import RunDir, run_dir
-from harness.segments import segment_states
 from harness.trained import load_trained
-from harness.training import train
 from methods.base import Segment
+from runtime.config import resolve_config
+from runtime.envs import TrackedEnv
+from runtime.evaluation import Rollout, evaluate
+from runtime.recording import record_episode, recording_path
+from runtime.runs import RunDir, run_dir
+from runtime.segments import segment_states
+from runtime.training import train
 from tasks import get_task
 
 RUN = {

@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import ast
 import re
+import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-FLOORS = {"core": 0, "tasks": 1, "experiments": 1, "methods": 2, "harness": 3}
-"""A folder may import only from folders on a lower floor (and itself)."""
+FLOORS = {"core": 0, "tasks": 1, "experiments": 1, "vlm": 1, "methods": 2, "runtime": 3, "harness": 4}
+"""A folder may import only from folders on a lower floor (and itself): VLM models only from core, one training
+run (runtime) not from the commands and sweeps above it (harness)."""
 REPORTS_MAY_IMPORT = {"core", "reports"}
 PACKAGES = (*FLOORS, "reports")
 
@@ -108,16 +110,18 @@ def test_no_import_cycle_between_files():
     assert cycles == []
 
 
-def test_the_scan_sees_imports_inside_functions_and_type_checking(tmp_path, monkeypatch):
-    probe = ROOT / "methods" / "_scan_probe.py"
-    probe.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from harness.config import RunConfig\n"
-                     "def f():\n    import harness.agents\n")
-    try:
-        assert [m for m, _ in _imports(probe)] == ["harness.config", "harness.agents"]
-        with pytest.raises(AssertionError, match="_scan_probe.py:3 imports harness.config"):
-            test_no_folder_imports_from_a_higher_floor()
-    finally:
-        probe.unlink()
+@pytest.mark.parametrize("folder,imported", [("methods", "runtime.config"), ("vlm", "tasks.base"),
+                                             ("runtime", "harness.sweep"), ("reports", "runtime.runs")])
+def test_the_scan_sees_imports_inside_functions_and_type_checking(tmp_path, monkeypatch, folder, imported):
+    """The floor check fails on an upward import hidden under TYPE_CHECKING (checked in a temporary tree)."""
+    probe = tmp_path / folder / "_scan_probe.py"
+    probe.parent.mkdir()
+    probe.write_text(f"from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from {imported} import X\n"
+                     "def f():\n    import core.config\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    assert [m for m, _ in _imports(probe)] == [imported, "core.config"]
+    with pytest.raises(AssertionError, match=f"_scan_probe.py:3 imports {imported}"):
+        test_no_folder_imports_from_a_higher_floor()
 
 
 METHOD_WORDS = re.compile(r"\b(mvr|vlm[-_]rm|roboclip|furl)\b(?![-_]harness)")
@@ -125,9 +129,9 @@ METHOD_WORDS = re.compile(r"\b(mvr|vlm[-_]rm|roboclip|furl)\b(?![-_]harness)")
 
 
 def test_the_runtime_names_no_method():
-    """`harness/` knows methods only through their registrations (the CLI's help text may give examples)."""
+    """`runtime/` and `harness/` know methods only through their registrations (the CLI's help may give examples)."""
     hits = []
-    for path in sorted((ROOT / "harness").rglob("*")):
+    for path in sorted(p for folder in ("runtime", "harness") for p in (ROOT / folder).rglob("*")):
         if path.suffix not in (".py", ".toml", ".json", ".md") or path.name == "cli.py":
             continue
         for n, line in enumerate(path.read_text().splitlines(), 1):

@@ -20,9 +20,9 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from harness.backbones import make_backbone
-from harness.backbones.checkpoint import StateDictMismatchError
-from harness.backbones.preprocessing import OPENAI_CLIP_MEAN, OPENAI_CLIP_STD, clip_preprocess
+from vlm.backbones import make_backbone
+from vlm.backbones.checkpoint import StateDictMismatchError
+from vlm.backbones.preprocessing import OPENAI_CLIP_MEAN, OPENAI_CLIP_STD, clip_preprocess
 
 TINY_NAME = "Tiny-ViT-Test"
 TINY_CFG = {"embed_dim": 16, "vision_cfg": {"image_size": 32, "layers": 2, "width": 32, "patch_size": 8,
@@ -129,7 +129,7 @@ def test_clip_checkpoint_with_wrong_keys_is_rejected_by_name(open_clip: types.Mo
 
 
 def test_our_bpe_tokenizer_matches_open_clip(open_clip: types.ModuleType) -> None:
-    from harness.backbones.tokenizer import OPEN_CLIP_SPECIALS, ClipBPETokenizer
+    from vlm.backbones.tokenizer import OPEN_CLIP_SPECIALS, ClipBPETokenizer
 
     ours = ClipBPETokenizer(context_length=32, special_tokens=OPEN_CLIP_SPECIALS)
     ref = open_clip.tokenizer.SimpleTokenizer(context_length=32)

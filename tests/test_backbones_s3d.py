@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from harness.backbones import make_backbone
-from harness.backbones.checkpoint import StateDictMismatchError
-from harness.backbones.preprocessing import s3d_preprocess
-from harness.backbones.s3d import S3DConfig, S3DWordTokenizer, build_s3d
+from vlm.backbones import make_backbone
+from vlm.backbones.checkpoint import StateDictMismatchError
+from vlm.backbones.preprocessing import s3d_preprocess
+from vlm.backbones.s3d import S3DConfig, S3DWordTokenizer, build_s3d
 
 
 @pytest.fixture(autouse=True)

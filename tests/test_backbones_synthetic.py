@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from core.registry import UnknownNameError
-from harness.backbones import BACKBONES, DEFAULT_CLIP, backbone_factory, make_backbone
-from harness.backbones.synthetic import LABEL
+from vlm.backbones import BACKBONES, DEFAULT_CLIP, backbone_factory, make_backbone
+from vlm.backbones.synthetic import LABEL
 
 
 def progress(states: np.ndarray) -> np.ndarray:
@@ -105,8 +105,8 @@ def test_the_null_vlm_draws_u01_per_segment_whatever_the_states() -> None:
 
 def test_the_run_config_selects_the_null_vlm() -> None:
     from core.config import ConfigError
-    from harness.config import resolve_config
-    from harness.video import VideoScorer
+    from runtime.config import resolve_config
+    from runtime.video import VideoScorer
     from tasks import get_task
 
     spec = get_task("cw10", "push")

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import torch
 
-from harness.backbones import make_backbone
-from harness.backbones.checkpoint import StateDictMismatchError
-from harness.backbones.preprocessing import IMAGENET_MEAN, IMAGENET_STD, viclip_preprocess
-from harness.backbones.tokenizer import ClipBPETokenizer, find_bpe_vocab
-from harness.backbones.viclip import VICLIP_B, VICLIP_L, ViCLIPConfig, build_viclip, count_parameters
+from vlm.backbones import make_backbone
+from vlm.backbones.checkpoint import StateDictMismatchError
+from vlm.backbones.preprocessing import IMAGENET_MEAN, IMAGENET_STD, viclip_preprocess
+from vlm.backbones.tokenizer import ClipBPETokenizer, find_bpe_vocab
+from vlm.backbones.viclip import VICLIP_B, VICLIP_L, ViCLIPConfig, build_viclip, count_parameters
 
 needs_vocab = pytest.mark.skipif(find_bpe_vocab() is None, reason="CLIP BPE vocab not found (pip install --no-deps "
                                  "open-clip-torch, or set MVR_HARNESS_CLIP_BPE)")
@@ -70,7 +70,7 @@ def test_full_size_viclip_b_sizes() -> None:
 
 
 def test_attention_matches_torch_multihead_attention_with_the_same_weights() -> None:
-    from harness.backbones.viclip import SelfAttention
+    from vlm.backbones.viclip import SelfAttention
 
     torch.manual_seed(0)
     ours, ref = SelfAttention(16, 4), torch.nn.MultiheadAttention(16, 4, batch_first=True)

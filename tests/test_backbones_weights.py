@@ -8,8 +8,8 @@ import json
 import pytest
 
 from core.registry import UnknownNameError
-from harness.backbones import make_backbone, weights
-from harness.backbones.weights import (
+from vlm.backbones import make_backbone, weights
+from vlm.backbones.weights import (
     KNOWN_WEIGHTS,
     MissingWeightsError,
     WeightsVerificationError,

@@ -21,10 +21,10 @@ from pathlib import Path
 import pytest
 import torch
 
-from harness.backbones.weights import KNOWN_WEIGHTS
 from harness.cli import main
 from harness.sweep import Outcome, StateStore, add_sweep_arguments, expand, run_local, spec_from_args
 from harness.sweep.backends import settle_interrupted
+from vlm.backbones.weights import KNOWN_WEIGHTS
 
 RUN = ["run", "--task", "hammer", "--steps", "1000", "--out", "{out}"]
 """A ``harness run`` prefix: a short budget, so a row whose bad value were accepted would not train for long."""

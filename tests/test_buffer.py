@@ -3,8 +3,8 @@
 import numpy as np
 from gymnasium import spaces
 
-from harness.agents import ShapedReplayBuffer
-from harness.shaping import shaped_reward
+from runtime.agents import ShapedReplayBuffer
+from runtime.shaping import shaped_reward
 
 
 def _filled(size=160, n_envs=4, steps=55, seed=0):

@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 from conftest import registered_toy, train_killed, train_killed_then_resumed
 
-from harness.config import resolve_config
-from harness.runs import (
+from runtime.config import resolve_config
+from runtime.runs import (
     CHECKPOINT_DIRS,
     TRASH_PREFIX,
     CheckpointWriter,
@@ -31,7 +31,7 @@ from harness.runs import (
     scan_checkpoints,
     verify_checkpoint,
 )
-from harness.training import train
+from runtime.training import train
 
 TINY = {"method": "toy", "suite": "humanoid", "task": "stand", "env.n_envs": 2, "steps": 912, "eval.every": 304,
         "checkpoint.every": 304, "agent.learning_starts": 200, "agent.batch_size": 32, "agent.net_arch": "32,32",

@@ -76,9 +76,9 @@ def test_help_documents_every_run_option(capsys):
     ("task-only", None, None, "agent      tqc (sbx)"),
 ])
 def test_show_names_the_algorithm_the_run_trains(tmp_path, method, variant, label, agent_line):
-    from harness.config import resolve_config
-    from harness.runs import RunDir
     from harness.show import show_one
+    from runtime.config import resolve_config
+    from runtime.runs import RunDir
     from tasks import get_task
 
     cfg = resolve_config({"method": method, "variant": variant, "label": label, "task": "push", "steps": 1000,

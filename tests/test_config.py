@@ -5,7 +5,7 @@ import json
 import pytest
 
 from core.config import ConfigError, apply_overrides, field_docs, parse_set_args, to_dict
-from harness.config import SMOKE_PRESET, RunConfig, all_keys, config_class, default_config, from_dict, resolve_config
+from runtime.config import SMOKE_PRESET, RunConfig, all_keys, config_class, default_config, from_dict, resolve_config
 
 
 def test_defaults_equal_the_papers_hyperparameter_table():
@@ -199,7 +199,7 @@ def test_config_files_must_be_a_table_in_text(tmp_path):
 def test_check_devices_names_the_key_and_the_devices_there(monkeypatch):
     import torch
 
-    from harness.config import check_devices
+    from runtime.config import check_devices
 
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     check_devices(resolve_config({"method": "mvr", "vlm.device": "cpu", "mvr.device": "auto"}))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import tasks
-from harness.envs import SuccessReward, TrackedEnv
+from runtime.envs import SuccessReward, TrackedEnv
 
 
 def _drive(env, actions):

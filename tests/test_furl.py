@@ -9,15 +9,15 @@ from conftest import train_killed_then_resumed
 from gymnasium import spaces
 
 from core.state_io import load_tree, save_tree
-from harness.agents import ShapedReplayBuffer
-from harness.config import resolve_config
-from harness.runs import RunDir, run_dir
-from harness.training import TrainingSession
 from methods.base import Episode, Segment
 from methods.furl import Furl
 from methods.furl.buffers import EmbeddingBuffers, positive_mask
 from methods.furl.heads import NumpyHeads, ProjectionHeads, loss_after_success, loss_before_success
 from methods.furl.relay import RelaySchedule
+from runtime.agents import ShapedReplayBuffer
+from runtime.config import resolve_config
+from runtime.runs import RunDir, run_dir
+from runtime.training import TrainingSession
 from tasks import get_task
 
 

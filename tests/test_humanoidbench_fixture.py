@@ -13,7 +13,7 @@ import pytest
 import core.assets as assets
 import tasks
 from harness.cli import main
-from harness.config import EnvConfig
+from runtime.config import EnvConfig
 from tasks.humanoid.catalog import TASK_TABLE
 from tasks.humanoid.env import H1Env
 
@@ -109,9 +109,9 @@ def test_missing_ankle_mesh_fails_the_run_at_once(monkeypatch: pytest.MonkeyPatc
 def test_meta_records_the_model_and_check_refuses_mixing(tmp_path: Path) -> None:
     import json
 
-    from harness.config import resolve_config
-    from harness.runs import RunDir, run_dir
     from reports.report import check_runs
+    from runtime.config import resolve_config
+    from runtime.runs import RunDir, run_dir
 
     versions = {}
     for seed, model in ((0, "humanoidbench"), (1, "menagerie")):

@@ -169,8 +169,8 @@ def test_segment_minibatch_pairs_are_all_unordered_pairs_of_distinct_segments():
 
 
 def test_fit_settings_follow_the_config_and_cpu_fits_run_on_one_thread(monkeypatch):
-    from harness.config import resolve_config
     from methods.mvr.trainer import FitSettings, fit
+    from runtime.config import resolve_config
 
     cfg = resolve_config({"method": "mvr", "mvr.segments_per_batch": "6", "mvr.max_epochs": "2",
                           "mvr.pairs_per_epoch": "512", "mvr.lr": "1e-3"}, paper_budget=1000)
@@ -221,9 +221,9 @@ def test_asking_for_cuda_without_it_names_the_key(capsys, tmp_path):
 
 
 def test_no_reg_sparse_drops_l_reg_and_trains_on_the_sparse_task_reward() -> None:
-    from harness.config import resolve_config
-    from harness.training import build_method
     from methods.mvr.method import variant_spec
+    from runtime.config import resolve_config
+    from runtime.training import build_method
     from tasks import get_task
 
     spec = get_task("cw10", "window-close")

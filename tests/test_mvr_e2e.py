@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from core.state_io import load_tree, save_tree
-from harness.config import resolve_config
-from harness.runs import RunDir
-from harness.training import TrainingSession, train
 from methods.mvr import MVR
+from runtime.config import resolve_config
+from runtime.runs import RunDir
+from runtime.training import TrainingSession, train
 from tasks import get_task
 
 TINY = {

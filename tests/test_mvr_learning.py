@@ -7,10 +7,10 @@ progress function plus a strong per-view bias, and embeds it like a real VLM (co
 import numpy as np
 import torch
 
-from harness.backbones.synthetic import SyntheticBackbone
 from methods.mvr.data import SegmentDataset
 from methods.mvr.relevance import RelevanceModel
 from methods.mvr.trainer import FitSettings, fit
+from vlm.backbones.synthetic import SyntheticBackbone
 
 VIEWS = ("az000", "az090", "az180", "az270")
 BIAS = {"az000": 0.0, "az090": 0.6, "az180": 1.2, "az270": -0.6}  # as large as the signal's whole range

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from harness.recording import (
+from runtime.recording import (
     COMPRESSED_IMAGE_SCHEMA,
     EpisodeRecorder,
     SegmentScore,
@@ -19,7 +19,7 @@ from harness.recording import (
     record_episode,
     recording_path,
 )
-from harness.segments import SegmentFrames
+from runtime.segments import SegmentFrames
 
 
 def _episode(seed: int = 0, steps: int = 130):  # noqa: ANN202

@@ -153,9 +153,9 @@ def sigkill_after_first_checkpoint(args, run_path):
 @pytest.mark.parametrize("method, agent", [pytest.param(m, a, marks=pytest.mark.slow) if m == "furl" else (m, a)
                                            for m, a in RESUME_CASES])  # furl: a second (relay) agent to compile
 def test_sigkill_after_first_checkpoint_then_rerun_resumes_identically(method, agent, tmp_path):
-    from harness.config import resolve_config
-    from harness.runs import run_dir
-    from harness.training import train
+    from runtime.config import resolve_config
+    from runtime.runs import run_dir
+    from runtime.training import train
 
     values, args = method_run(method, agent)
     cfg = resolve_config({**values, "out": str(tmp_path / "killed")})

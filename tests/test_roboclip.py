@@ -5,14 +5,14 @@ import pytest
 
 from core.config import ConfigError
 from core.state_io import load_tree, save_tree
-from harness.agents import rollout_transitions
-from harness.config import resolve_config
-from harness.runs import RunDir
-from harness.shaping import shaped_reward
-from harness.training import TrainingSession
-from harness.video import VideoScorer
 from methods.base import Episode, Segment
 from methods.roboclip import RoboClip
+from runtime.agents import rollout_transitions
+from runtime.config import resolve_config
+from runtime.runs import RunDir
+from runtime.shaping import shaped_reward
+from runtime.training import TrainingSession
+from runtime.video import VideoScorer
 from tasks import get_task
 
 TINY = {"method": "roboclip", "vlm.backbone": "synthetic", "env.n_envs": 2, "agent.learning_starts": 200,

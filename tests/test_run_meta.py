@@ -9,11 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from harness.config import resolve_config
 from harness.migrate import backfill_meta, main
-from harness.runs import META_SCHEMA, RunDir, run_dir
 from methods import METHODS
 from reports import MetaError, build_report, load_runs
+from runtime.config import resolve_config
+from runtime.runs import META_SCHEMA, RunDir, run_dir
 from tasks import get_task
 
 

@@ -1,4 +1,4 @@
-"""The SB3/SBX contract: every private attribute and behaviour `harness.agents.LIBRARY_INTERNALS` lists holds for the
+"""The SB3/SBX contract: every private attribute and behaviour `runtime.agents.LIBRARY_INTERNALS` lists holds for the
 installed library versions, so an upgrade that renames or changes one fails here instead of silently in results.
 
 Each entry's ``names`` are checked on agents built the harness's way (SBX TQC/SAC, SB3 SAC, sb3-contrib TQC on
@@ -26,8 +26,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from harness.agents import LIBRARY_INTERNALS, LibraryInternal, agent_state_bytes, build_agent, load_agent_state_bytes
-from harness.config import resolve_config
+from runtime.agents import LIBRARY_INTERNALS, LibraryInternal, agent_state_bytes, build_agent, load_agent_state_bytes
+from runtime.config import resolve_config
 
 SMALL = {"agent.net_arch": "16", "agent.critic_net_arch": "16,16", "agent.batch_size": 16, "agent.buffer_size": 512,
          "env.n_envs": 2, "agent.learning_starts": 10_000}

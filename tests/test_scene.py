@@ -22,12 +22,12 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import tasks
 from core.rendering import SCENE_FIELDS, SceneRenderer, apply_scene, capture_scene, scene_from_json, scene_to_json
-from harness.config import RunConfig
-from harness.envs import TrackedEnv
-from harness.recording import read_recording, recording_path, rerender
-from harness.segments import segment_frame_indices
-from harness.video import VideoScorer
 from methods.base import Episode
+from runtime.config import RunConfig
+from runtime.envs import TrackedEnv
+from runtime.recording import read_recording, recording_path, rerender
+from runtime.segments import segment_frame_indices
+from runtime.video import VideoScorer
 
 SIZE = 32  # small frames: the comparison is exact at any size
 EPISODE = 6  # steps per episode: resets within few steps
@@ -332,9 +332,9 @@ def test_inspect_draws_every_frame_in_its_own_episodes_scene(tmp_path: Any, monk
     """`harness inspect`'s ranked frames (from rollouts of the evaluation protocol) equal live renders of the
     eval env at those episodes and steps; four episodes, so three of them follow a reset."""
     import harness.trained as trained_mod
-    from harness.config import resolve_config
     from harness.inspection import collect, ranked_frames
-    from harness.training import train
+    from runtime.config import resolve_config
+    from runtime.training import train
 
     result = train(resolve_config({**INSPECT_RUN, "out": str(tmp_path)}), log=lambda *_: None)
     lives: list[LiveFrames] = []
@@ -371,8 +371,8 @@ def test_inspect_draws_every_frame_in_its_own_episodes_scene(tmp_path: Any, monk
 def test_analyze_a_pixel_observation_run(tmp_path: Any, forty_steps: Any) -> None:
     """A run with ``obs.visual`` rolls out with its visual layer (the policy acts on state + embedding)."""
     from harness.analysis import analyze
-    from harness.config import resolve_config
-    from harness.training import train
+    from runtime.config import resolve_config
+    from runtime.training import train
 
     result = train(resolve_config({**INSPECT_RUN, "obs.visual": "test", "obs.width": 32, "obs.height": 32,
                                    "out": str(tmp_path / "run")}), log=lambda *_: None)

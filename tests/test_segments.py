@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from core.rendering import CameraRig, CameraSpec, SceneRenderer, azimuth_views, capture_state
-from harness.segments import (
+from runtime.segments import (
     frame_indices,
     render_segment_frames,
     render_segments,
@@ -56,8 +56,8 @@ def test_frame_indices_of_each_alignment() -> None:
 
 def test_frame_alignment_is_a_config_choice_of_each_clip_method(tmp_path) -> None:
     from core.config import ConfigError
-    from harness.config import resolve_config, to_dict
-    from harness.training import build_method
+    from runtime.config import resolve_config, to_dict
+    from runtime.training import build_method
     from tasks import get_task
 
     spec = get_task("cw10", "push")
@@ -69,8 +69,8 @@ def test_frame_alignment_is_a_config_choice_of_each_clip_method(tmp_path) -> Non
         with pytest.raises(ConfigError, match=f"{method}.frame_align must be one of start, middle, center, got 'end'"):
             resolve_config({"method": method, f"{method}.frame_align": "end"})
     # the run's scorer renders with the method's alignment
-    from harness.runs import RunDir
-    from harness.training import TrainingSession
+    from runtime.runs import RunDir
+    from runtime.training import TrainingSession
 
     cfg = resolve_config({"method": "mvr", "steps": 100, "vlm.backbone": "synthetic", "mvr.frame_align": "center",
                           "env.n_envs": 1})

@@ -21,8 +21,6 @@ from pathlib import Path
 
 import pytest
 
-from harness.config import resolve_config
-from harness.runs import RunDir, atomic_write_json, column_name, run_dir
 from harness.sweep import (
     GRIDS,
     Block,
@@ -41,6 +39,8 @@ from harness.sweep import (
     spec_from_args,
     split_values,
 )
+from runtime.config import resolve_config
+from runtime.runs import RunDir, atomic_write_json, column_name, run_dir
 
 TINY = ["--set", "env.n_envs=2", "--set", "agent.learning_starts=200", "--set", "agent.net_arch=32,32",
         "--set", "agent.batch_size=32", "--set", "agent.gradient_steps=1", "--set", "agent.buffer_size=10000",
@@ -147,8 +147,8 @@ def test_value_axes_label_the_run_so_run_dirs_never_collide(tmp_path):
 
 
 def test_methods_see_the_base_variant_of_a_labelled_one():
-    from harness.agents import agent_kind
-    from harness.training import build_method
+    from runtime.agents import agent_kind
+    from runtime.training import build_method
     from tasks import get_task
 
     cfg = resolve_config({"suite": "cw10", "task": "push", "method": "mvr", "variant": "views-2", "label": "w=0.5",
@@ -171,7 +171,7 @@ def test_commas_split_values_except_for_tuple_and_string_keys():
 def test_stable_id_same_across_processes_changes_with_results_not_with_out_or_log(tmp_path):
     over = {"suite": "cw10", "task": "push", "method": "mvr", "seed": 3, "steps": 20_000}
     cfg = resolve_config(over)
-    code = ("from harness.config import resolve_config; from harness.sweep import run_id; "
+    code = ("from runtime.config import resolve_config; from harness.sweep import run_id; "
             f"print(run_id(resolve_config({over!r})))")
     other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT,
                            env={**os.environ, "PYTHONHASHSEED": "123"})
@@ -301,7 +301,7 @@ def _locked_worker(payload: dict) -> None:
 @contextlib.contextmanager
 def _held_by_another_process(path: Path):
     """``path``'s run lock held by a child process (as a ``harness run`` of it would) inside the block; its pid."""
-    code = ("import sys; from pathlib import Path; from harness.runs import run_lock\n"
+    code = ("import sys; from pathlib import Path; from runtime.runs import run_lock\n"
             "with run_lock(Path(sys.argv[1])):\n    print('held', flush=True); sys.stdin.read()")
     proc = subprocess.Popen([sys.executable, "-c", code, str(path)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             text=True, cwd=ROOT)
@@ -315,9 +315,9 @@ def _held_by_another_process(path: Path):
 
 def test_a_run_another_process_trains_is_reported_and_left_alone(tmp_path, capsys):
     from core.config import to_dict
-    from harness.runs import RunLocked
     from harness.sweep.command import run_sweep
     from harness.sweep.workers import execute_run
+    from runtime.runs import RunLocked
 
     args = sweep_args("--tasks", "push", "--steps", "1600", "--out", str(tmp_path))
     (run,) = expand(spec := spec_from_args(args))

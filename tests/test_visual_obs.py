@@ -19,15 +19,15 @@ from test_backbones_clip import TINY_NAME, open_clip  # noqa: F401  (the tiny op
 from core.config import to_dict
 from core.rendering import SceneRenderer, capture_scene, capture_state
 from harness.cli import main
-from harness.config import ObsConfig, resolve_config
-from harness.encoders import make_encoder
-from harness.encoders.fixed import ProjectionEncoder
-from harness.encoders.r3m import R3M
-from harness.observations import VisualObservations
-from harness.runs import RunDir, config_digest, identity, run_dir
-from harness.shaping import Shaping
-from harness.training import TrainingSession, make_env_fn
+from runtime.config import ObsConfig, resolve_config
+from runtime.observations import VisualObservations
+from runtime.runs import RunDir, config_digest, identity, run_dir
+from runtime.shaping import Shaping
+from runtime.training import TrainingSession, make_env_fn
 from tasks import get_task
+from vlm.encoders import make_encoder
+from vlm.encoders.fixed import ProjectionEncoder
+from vlm.encoders.r3m import R3M
 
 # ------------------------------------------------------------------------------------------ the test encoder
 
@@ -299,7 +299,7 @@ def test_r3m_checkpoint_in_the_official_layout_round_trips(tmp_path, monkeypatch
 
 
 def test_r3m_files_that_do_not_fit_fail_by_name(tmp_path, capsys, monkeypatch) -> None:
-    from harness.backbones.checkpoint import StateDictMismatchError, WeightsFileError
+    from vlm.backbones.checkpoint import StateDictMismatchError, WeightsFileError
 
     model = R3M(18)
     state = {f"module.{k}": v for k, v in model.state_dict().items() if k != "convnet.layer1.0.conv1.weight"}
@@ -326,7 +326,7 @@ def test_r3m_files_that_do_not_fit_fail_by_name(tmp_path, capsys, monkeypatch) -
 
 @pytest.mark.usefixtures("open_clip")
 def test_clip_image_tower_is_the_clip_backbones_normalised_image_embedding() -> None:
-    from harness.backbones.preprocessing import clip_preprocess
+    from vlm.backbones.preprocessing import clip_preprocess
 
     torch.manual_seed(0)
     enc = make_encoder(f"clip:{TINY_NAME}/test", random_weights=True)

@@ -3,12 +3,12 @@
 import numpy as np
 
 from core.state_io import load_tree, save_tree
-from harness.config import resolve_config
-from harness.runs import RunDir
-from harness.training import TrainingSession
 from methods.base import Episode, Segment
 from methods.vlm_rm import VlmRm
 from methods.vlm_rm.reward import GoalBaselineReward
+from runtime.config import resolve_config
+from runtime.runs import RunDir
+from runtime.training import TrainingSession
 from tasks import get_task
 
 G, B = np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]])  # target and baseline: d = (1, -1, 0)

@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 import torch
 
-from harness.backbones import make_backbone
-from harness.backbones.checkpoint import WeightsFileError, read_state_dict
-from harness.backbones.tokenizer import find_bpe_vocab
-from harness.backbones.viclip import ViCLIPConfig, build_viclip
+from vlm.backbones import make_backbone
+from vlm.backbones.checkpoint import WeightsFileError, read_state_dict
+from vlm.backbones.tokenizer import find_bpe_vocab
+from vlm.backbones.viclip import ViCLIPConfig, build_viclip
 
 needs_vocab = pytest.mark.skipif(find_bpe_vocab() is None, reason="CLIP BPE vocab not found")
 TINY = ViCLIPConfig(image_size=32, patch_size=8, vision_width=32, vision_layers=2, vision_heads=4, embed_dim=16,
@@ -95,7 +95,7 @@ class EasyDict(dict):
 
 def test_internvideos_vendored_easydict_config_reads_as_a_mapping_without_importing_it(tmp_path) -> None:
     """InternVideo's training code pickles its own copy of the class (``utils.easydict.EasyDict``)."""
-    from harness.backbones.checkpoint import _torch_load, plain_config
+    from vlm.backbones.checkpoint import _torch_load, plain_config
 
     pkg = tmp_path / "src" / "utils"
     pkg.mkdir(parents=True)
@@ -124,7 +124,7 @@ def test_internvideos_vendored_easydict_config_reads_as_a_mapping_without_import
 def test_the_config_reads_as_plain_nested_dicts(tmp_path) -> None:
     from easydict import EasyDict
 
-    from harness.backbones.checkpoint import _torch_load, plain_config
+    from vlm.backbones.checkpoint import _torch_load, plain_config
 
     path = tmp_path / "cfg.pth"
     torch.save({"model": {"w": torch.ones(2)}, "config": EasyDict({"a": {"b": [1, {"c": 2}]}, "d": "x"})}, path)

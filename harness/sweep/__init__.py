@@ -3,7 +3,7 @@
 A benchmark is many runs (19 tasks x 5 methods x 3-5 seeds, plus ablation grids). This package turns a
 grid into a list of `PlannedRun` (a resolved `RunConfig` and its id) and runs the ones that are not
 complete yet, so a sweep can be killed and rerun at any time: the run directory is the source of truth
-(``summary.json`` marks a complete run, checkpoints let an incomplete one resume; see `harness.training`).
+(``summary.json`` marks a complete run, checkpoints let an incomplete one resume; see `runtime.training`).
 
 One concern per module, each importing only those above it in this list:
 

@@ -1,7 +1,7 @@
 """``harness sweep``: its options, the plan and status tables, and the command that runs a sweep.
 
 A sweep can be killed and rerun at any time: the run directory is the source of truth (``summary.json``
-marks a complete run, checkpoints let an incomplete one resume; see `harness.training`), so a rerun skips
+marks a complete run, checkpoints let an incomplete one resume; see `runtime.training`), so a rerun skips
 complete runs and resumes the rest. ``harness sweep --status`` prints the summary table from the state
 files and the run directories.
 """
@@ -21,12 +21,12 @@ from typing import Any
 
 from core.config import ConfigError
 from experiments import GRIDS, PAPER_GRID
-from harness.config import RunConfig, from_dict
-from harness.runs import RunDirError, column_name, read_json
 from harness.sweep.backends import BACKENDS, Outcome, Progress, run_local, run_ray
 from harness.sweep.expand import PlannedRun, count_grid, expand
 from harness.sweep.spec import DEFAULT_METHOD, SweepError, SweepSpec, spec_from_args
 from harness.sweep.store import StateStore, fmt_wall, observe
+from runtime.config import RunConfig, from_dict
+from runtime.runs import RunDirError, column_name, read_json
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[Any]], right: Sequence[int] = ()) -> str:

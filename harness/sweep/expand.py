@@ -9,15 +9,15 @@ Which runs a block makes
     an axis or a fixed override over a method's own config section (``<section>.*``, from the method
     registry) varies only that method, and axes over ``vlm.*`` and ``render.*`` do not vary a method that
     renders nothing (one that keeps `RewardMethod.wants_render`), so no run is repeated with an unused value.
-    Each run's config is resolved for its method (`harness.config.resolve_config`, the method's section
+    Each run's config is resolved for its method (`runtime.config.resolve_config`, the method's section
     included).
 
 Run directories of value axes (why runs never collide)
     The run directory is ``<out>/<suite>/<task>/<method>[/<variant>[+<label>]]/seed<k>``: two runs that differ
     only in an axis value (w = 0.01 vs 0.5, TQC vs SAC, ViCLIP-L vs -B) would share it. An axis value that
     differs from the value the method's config has without that axis is therefore named in the run's
-    ``label`` (``<key>=<value>`` parts joined by `harness.runs.LABEL_SEP`), e.g. ``w=0.5``, ``agent=sac``,
-    ``backbone=viclip-b``; the directory is `harness.runs.column_name` of variant and label:
+    ``label`` (``<key>=<value>`` parts joined by `runtime.runs.LABEL_SEP`), e.g. ``w=0.5``, ``agent=sac``,
+    ``backbone=viclip-b``; the directory is `runtime.runs.column_name` of variant and label:
     ``default+w=0.5``, ``views-2+agent=sac``. Aliases: `LABEL_ALIASES`, and ``w`` for the ``weight`` key of
     any method's section; other keys keep their dotted name. The label is descriptive only: the config values
     make the difference, the variant stays the method's own, and reports group each label as its own column.
@@ -39,9 +39,9 @@ from typing import Any
 
 from core.config import ConfigError, flatten, to_dict
 from experiments import GRIDS, Block
-from harness.config import RunConfig, resolve_config, section_owner
-from harness.runs import LABEL_SEP, config_digest, run_dir
 from harness.sweep.spec import SweepError, SweepSpec, canonical_block, for_method, merged_overrides
+from runtime.config import RunConfig, resolve_config, section_owner
+from runtime.runs import LABEL_SEP, config_digest, run_dir
 
 LABEL_ALIASES = {"agent.name": "agent", "vlm.backbone": "backbone", "vlm.synthetic_progress": "vlm",
                  "obs.visual": "visual"}
@@ -105,10 +105,10 @@ class PlannedRun:
 
 
 def _round_steps(cfg: RunConfig) -> RunConfig:
-    """Round ``steps`` up to whole agent rollouts as `harness.training.train` does, so the id and the stored
+    """Round ``steps`` up to whole agent rollouts as `runtime.training.train` does, so the id and the stored
     ``config.json`` describe the same run."""
     try:
-        from harness.agents import rollout_transitions
+        from runtime.agents import rollout_transitions
 
         unit = rollout_transitions(cfg)
     except ImportError:

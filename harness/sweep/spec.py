@@ -6,7 +6,7 @@ methods x variants x value axes x seeds. Value axes are config keys with several
 (``--grid main``, `experiments.GRIDS`) encode the paper's studies; ``--spec FILE`` reads a TOML/JSON grid
 (`load_spec`). CLI flags applied to a named or file grid narrow it (`Filters`, `restrict`).
 
-Overrides of one method's own section (`harness.config.section_owner`, from the method registry) are
+Overrides of one method's own section (`runtime.config.section_owner`, from the method registry) are
 applied only to that method's runs.
 
 A ``--set`` of a key that has a flag of its own (`DEDICATED_FLAGS`: budget, steps, agent.name, vlm.backbone)
@@ -28,7 +28,7 @@ from typing import Any, get_args, get_origin
 
 from core.config import ConfigError, flatten, load_config_file, parse_set_args, parse_value, read_table
 from experiments import GRIDS, PAPER_GRID, Block
-from harness.config import RunConfig, all_keys, resolve_config, section_owner
+from runtime.config import RunConfig, all_keys, resolve_config, section_owner
 
 DEFAULT_TOKENS = ("default", "none", "null", "")
 """Spellings of 'no variant' / 'the method's default backbone' in ``--variants`` and ``--backbones``."""
@@ -382,7 +382,7 @@ def check_backbones(names: Iterable[Any], where: str = "vlm.backbone") -> None:
     """Each backbone name is registered (or a ``clip:<model>/<tag>``), whether or not a method of the sweep uses
     one; None (the method's default) passes. An unknown name fails listing the valid ones."""
     from core.registry import UnknownNameError
-    from harness.backbones import backbone_factory
+    from vlm.backbones import backbone_factory
 
     for name in names:
         if _none_token(name) is None:

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from harness.runs import RunDir, RunDirError, atomic_write_json, latest_checkpoint, lock_holder, read_json
 from harness.sweep.expand import PlannedRun
 from harness.sweep.spec import SweepSpec
+from runtime.runs import RunDir, RunDirError, atomic_write_json, latest_checkpoint, lock_holder, read_json
 
 SWEEP_DIR = ".sweep"
 """Folder under ``--out`` with the sweep's manifests, per-run state files and logs."""

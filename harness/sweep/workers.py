@@ -1,7 +1,7 @@
 """Executing one run inside a worker process or a Ray task: the worker's environment, output and lock.
 
 `execute_run` is the body of both backends: it resolves the run's config from its payload
-(`harness.config.from_dict`), trains it under an exclusive per-directory lock with its output in the run's
+(`runtime.config.from_dict`), trains it under an exclusive per-directory lock with its output in the run's
 log, and records running, then complete or failed, in the sweep's state file. A local worker
 (`local_child`) is pinned to its cores and dies with the sweep process.
 """
@@ -19,9 +19,9 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from harness.config import from_dict
-from harness.runs import RunLocked, run_dir, run_lock
 from harness.sweep.store import StateStore, this_host
+from runtime.config import from_dict
+from runtime.runs import RunLocked, run_dir, run_lock
 
 
 def worker_env(threads: int = 1, base: dict[str, str] | None = None) -> dict[str, str]:
@@ -79,7 +79,7 @@ def execute_run(payload: dict[str, Any]) -> dict[str, Any]:
         print(f"=== {time.strftime('%Y-%m-%d %H:%M:%S')} run {rid} attempt {payload.get('attempt', 1)} "
               f"on {this_host()} pid {os.getpid()} cores {payload.get('cores')}", flush=True)
         try:
-            from harness.training import train
+            from runtime.training import train
 
             with run_lock(run_dir(cfg)):  # before "running" is recorded: a run another process trains is left alone
                 store.update(rid, state="running", host=this_host(), pid=os.getpid(), cores=payload.get("cores"),

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from core.assets import sha256_file
-from harness.config import RunConfig, flatten, to_dict
+from runtime.config import RunConfig, flatten, to_dict
 
 if TYPE_CHECKING:
     from tasks.base import TaskSpec

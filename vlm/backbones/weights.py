@@ -186,7 +186,7 @@ def _bundled(name: str) -> list[Path]:
     """Copies that ship inside installed packages (the CLIP BPE vocabulary inside open_clip)."""
     if name != "clip-bpe-vocab":
         return []
-    from harness.backbones.tokenizer import find_bpe_vocab
+    from vlm.backbones.tokenizer import find_bpe_vocab
 
     found = find_bpe_vocab()
     return [found] if found is not None else []
@@ -302,7 +302,7 @@ def verify_file(path: Path, spec: WeightSpec) -> dict[str, Any]:
 
 def _clip_hub_repo(name: str) -> str:
     model, tag = parse_clip_name(name)
-    from harness.backbones.openclip import import_open_clip
+    from vlm.backbones.openclip import import_open_clip
 
     cfg = import_open_clip().get_pretrained_cfg(model, tag)
     repo = (cfg or {}).get("hf_hub", "").strip("/")

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 from core.registry import Registry, UnknownNameError
 
 if TYPE_CHECKING:
-    from harness.encoders.base import ImageEncoder
+    from vlm.encoders.base import ImageEncoder
 
 EncoderFactory = Callable[..., "ImageEncoder"]
 ENCODERS: Registry[EncoderFactory] = Registry("encoder")
@@ -21,7 +21,7 @@ CLIP_PATTERN = "clip:<model>/<tag>"
 
 
 def _test(*, device: str = "cpu", weights: str | None = None, random_weights: bool = False) -> ImageEncoder:
-    from harness.encoders.fixed import ProjectionEncoder
+    from vlm.encoders.fixed import ProjectionEncoder
 
     del device, weights, random_weights  # nothing to place or load
     return ProjectionEncoder()
@@ -29,7 +29,7 @@ def _test(*, device: str = "cpu", weights: str | None = None, random_weights: bo
 
 def _r3m(depth: int) -> EncoderFactory:
     def factory(**kw: Any) -> ImageEncoder:
-        from harness.encoders.r3m import make_r3m
+        from vlm.encoders.r3m import make_r3m
 
         return make_r3m(depth)(**kw)
 
@@ -38,7 +38,7 @@ def _r3m(depth: int) -> EncoderFactory:
 
 def _clip(name: str) -> EncoderFactory:
     def factory(**kw: Any) -> ImageEncoder:
-        from harness.encoders.clip_image import make_clip_image
+        from vlm.encoders.clip_image import make_clip_image
 
         return make_clip_image(name, **kw)
 
@@ -65,7 +65,7 @@ def split_visual(text: str) -> tuple[str, str | None]:
 def encoder_factory(name: str) -> EncoderFactory:
     """The factory of an encoder name (any ``clip:<model>/<tag>`` too); else an UnknownNameError listing them."""
     if name.startswith("clip:"):
-        from harness.backbones.weights import parse_clip_name
+        from vlm.backbones.weights import parse_clip_name
 
         parse_clip_name(name)
         return _clip(name)

@@ -1,6 +1,6 @@
 """open_clip image towers as `ImageEncoder` s: the ``clip:<model>/<tag>`` backbone's model and preprocessing.
 
-The model, its weights (resolved and loaded strictly by `harness.backbones.clip.make_clip`) and its eval
+The model, its weights (resolved and loaded strictly by `vlm.backbones.clip.make_clip`) and its eval
 preprocessing are the CLIP backbone's; only the image tower runs. Embeddings are L2-normalised, as CLIP's
 image-text space is compared by cosine.
 """
@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from harness.backbones.clip import ClipBackbone, make_clip
-from harness.encoders.base import ImageEncoder, check_frames
+from vlm.backbones.clip import ClipBackbone, make_clip
+from vlm.encoders.base import ImageEncoder, check_frames
 
 
 class ClipImageEncoder(ImageEncoder):

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from core.devices import select_device
-from harness.backbones.preprocessing import check_video_batch
+from vlm.backbones.preprocessing import check_video_batch
 
 
 def l2_normalize(x: np.ndarray, axis: int = -1) -> np.ndarray:

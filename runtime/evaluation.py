@@ -14,10 +14,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from harness.envs import TrackedEnv
+from runtime.envs import TrackedEnv
 
 if TYPE_CHECKING:
-    from harness.observations import VisualEnv
+    from runtime.observations import VisualEnv
 
 LAST_STEPS = 100
 """The paper's automatic-shaping statistic reads |r_VLM| over the final this many steps of successful episodes."""

@@ -6,8 +6,8 @@ vector. Layout of an observation: ``[0, state_dim)`` the task's state (``TaskSpe
 ``embed_dim`` encoder features.
 
 Who sees what: the agent (actor, critics, replay buffer) sees the whole observation; reward models see the
-state part only. Episode records (what reward methods learn from) come from `harness.envs.TrackedEnv`, which
-sits inside the visual layer and records states, and `harness.shaping.Shaping` cuts the state part out of
+state part only. Episode records (what reward methods learn from) come from `runtime.envs.TrackedEnv`, which
+sits inside the visual layer and records states, and `runtime.shaping.Shaping` cuts the state part out of
 every batch it scores (online rewards, relabels, sample-time rewards), as does the evaluation's r_VLM. This is
 the MVR paper's pixel study ("MVR reuses the multi-view reward pipeline without extra tuning"): the reward
 pipeline is the state-based one, unchanged.
@@ -34,11 +34,11 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
 
 from core.rendering import CameraRig, SceneRenderer, capture_scene, capture_state
-from harness.config import ObsConfig
-from harness.encoders import make_encoder
-from harness.encoders.base import ImageEncoder
-from harness.envs import TrackedEnv
+from runtime.config import ObsConfig
+from runtime.envs import TrackedEnv
 from tasks.base import TaskSpec
+from vlm.encoders import make_encoder
+from vlm.encoders.base import ImageEncoder
 
 TERMINAL_FRAME = "terminal_frame"
 """The info key of the frame of the instant an episode ended in (popped by the visual layer)."""

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from harness.encoders.base import ImageEncoder, check_frames
+from vlm.encoders.base import ImageEncoder, check_frames
 
 GRID = 8
 EMBED_DIM = 16

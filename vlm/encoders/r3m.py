@@ -29,9 +29,9 @@ import torch
 from torch import nn
 
 from core.devices import select_device
-from harness.backbones.checkpoint import WeightsFileError, load_checked, read_state_dict
-from harness.backbones.preprocessing import IMAGENET_MEAN, IMAGENET_STD, center_crop, resize
-from harness.encoders.base import ImageEncoder, check_frames
+from vlm.backbones.checkpoint import WeightsFileError, load_checked, read_state_dict
+from vlm.backbones.preprocessing import IMAGENET_MEAN, IMAGENET_STD, center_crop, resize
+from vlm.encoders.base import ImageEncoder, check_frames
 
 R3M_SIZES = {18: ("basic", (2, 2, 2, 2)), 34: ("basic", (3, 4, 6, 3)), 50: ("bottleneck", (3, 4, 6, 3))}
 """ResNet depth -> (block type, blocks per stage), torchvision's."""
@@ -197,7 +197,7 @@ def make_r3m(depth: int) -> Callable[..., R3MEncoder]:
     """The factory of ``r3m-<depth>``: weights resolved like every backbone's (path, env var, cache)."""
 
     def factory(*, device: str = "cpu", weights: str | None = None, random_weights: bool = False) -> R3MEncoder:
-        from harness.backbones.weights import resolve_backbone_weights
+        from vlm.backbones.weights import resolve_backbone_weights
 
         name = f"r3m-{depth}"
         path = None if random_weights else resolve_backbone_weights(name, weights)

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 from core.registry import Registry, UnknownNameError
 
 if TYPE_CHECKING:  # torch is imported only when a backbone is built, so listing stays fast
-    from harness.backbones.base import VideoTextBackbone
+    from vlm.backbones.base import VideoTextBackbone
 
 BackboneFactory = Callable[..., "VideoTextBackbone"]
 BACKBONES: Registry[BackboneFactory] = Registry("backbone")
@@ -22,7 +22,7 @@ DEFAULT_CLIP = "clip:ViT-H-14/laion2b_s32b_b79k"
 
 def _viclip(variant: str) -> BackboneFactory:
     def factory(**kw: Any) -> VideoTextBackbone:
-        from harness.backbones.viclip import make_viclip
+        from vlm.backbones.viclip import make_viclip
 
         return make_viclip(variant, **kw)
 
@@ -30,20 +30,20 @@ def _viclip(variant: str) -> BackboneFactory:
 
 
 def _s3d(**kw: Any) -> VideoTextBackbone:
-    from harness.backbones.s3d import make_s3d
+    from vlm.backbones.s3d import make_s3d
 
     return make_s3d(**kw)
 
 
 def _synthetic(**kw: Any) -> VideoTextBackbone:
-    from harness.backbones.synthetic import make_synthetic
+    from vlm.backbones.synthetic import make_synthetic
 
     return make_synthetic(**kw)
 
 
 def _clip(name: str) -> BackboneFactory:
     def factory(**kw: Any) -> VideoTextBackbone:
-        from harness.backbones.clip import make_clip
+        from vlm.backbones.clip import make_clip
 
         return make_clip(name, **kw)
 
@@ -64,7 +64,7 @@ def backbone_factory(name: str) -> BackboneFactory:
     if name == "clip":
         name = DEFAULT_CLIP
     if name.startswith("clip:") and name not in BACKBONES:
-        from harness.backbones.weights import parse_clip_name
+        from vlm.backbones.weights import parse_clip_name
 
         parse_clip_name(name)
         return _clip(name)
@@ -88,7 +88,7 @@ def make_backbone(name: str, *, device: str = "cpu", batch_size: int = 32, weigh
 
 def __getattr__(name: str) -> Any:
     if name in ("VideoTextBackbone", "cosine_similarity", "select_device"):
-        from harness.backbones import base
+        from vlm.backbones import base
 
         return getattr(base, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,9 +1,9 @@
 """One run: build env, method and agent; the callback that drives the method; evaluation; resume.
 
-The agent (SBX/SB3) owns the loop. `HarnessCallback` shapes each step's reward with `harness.shaping`
+The agent (SBX/SB3) owns the loop. `HarnessCallback` shapes each step's reward with `runtime.shaping`
 (eq. 8: r = r_task + w * r_VLM(s_t)), hands finished episodes to the method, refits and relabels between
 rollouts, evaluates and checkpoints at rollout boundaries (where a resume continues exactly). Agent-library
-internals are read and written only through `harness.agents`.
+internals are read and written only through `runtime.agents`.
 """
 
 from __future__ import annotations
@@ -24,12 +24,13 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import tasks as task_registry
 from core.state_io import load_tree, save_tree
-from harness import agents as agent_lib
-from harness.config import RunConfig, check_devices, check_views
-from harness.envs import SuccessReward, TrackedEnv
-from harness.evaluation import evaluate, success_bar
-from harness.observations import VisualEnv, VisualObservations, VisualVecEnv, build_visual, observation_meta
-from harness.runs import (
+from methods import Episode, RewardMethod
+from runtime import agents as agent_lib
+from runtime.config import RunConfig, check_devices, check_views
+from runtime.envs import SuccessReward, TrackedEnv
+from runtime.evaluation import evaluate, success_bar
+from runtime.observations import VisualEnv, VisualObservations, VisualVecEnv, build_visual, observation_meta
+from runtime.runs import (
     CheckpointWriter,
     RunDir,
     RunDirError,
@@ -44,9 +45,8 @@ from harness.runs import (
     settle_checkpoints,
     write_failure,
 )
-from harness.shaping import Shaping
-from harness.video import VideoScorer
-from methods import Episode, RewardMethod
+from runtime.shaping import Shaping
+from runtime.video import VideoScorer
 from tasks.base import TaskSpec
 
 CHECKPOINT_VERSION = 2  # 2: agent loop state in one entry, relay agent in relay.bin

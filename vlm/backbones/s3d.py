@@ -34,9 +34,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from harness.backbones.base import TorchBackbone
-from harness.backbones.checkpoint import WeightsFileError, load_checked, read_state_dict
-from harness.backbones.preprocessing import S3D_PIXELS, s3d_preprocess
+from vlm.backbones.base import TorchBackbone
+from vlm.backbones.checkpoint import WeightsFileError, load_checked, read_state_dict
+from vlm.backbones.preprocessing import S3D_PIXELS, s3d_preprocess
 
 # (out_0a, out_1a, out_1b, out_2a, out_2b, out_3b) of each inception block.
 INCEPTION_BLOCKS: dict[str, tuple[int, int, int, int, int, int]] = {
@@ -335,7 +335,7 @@ def make_s3d(*, device: str = "cpu", batch_size: int = 32, weights: str | None =
     ``words`` (a word list) replaces the dictionary file and ``config`` the sizes, for tests;
     ``random_weights=True`` keeps random weights (benchmarks only).
     """
-    from harness.backbones.weights import resolve_backbone_weights
+    from vlm.backbones.weights import resolve_backbone_weights
 
     cfg = config or S3DConfig()
     path = None if random_weights else resolve_backbone_weights("s3d-howto100m", weights, download)

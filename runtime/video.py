@@ -15,11 +15,11 @@ from typing import Any
 import numpy as np
 
 from core.rendering import SceneRenderer
-from harness.backbones import make_backbone
-from harness.config import RunConfig, parse_view_bias
-from harness.segments import render_segments, segment_starts, segment_states
 from methods.base import Episode, Segment
+from runtime.config import RunConfig, parse_view_bias
+from runtime.segments import render_segments, segment_starts, segment_states
 from tasks.base import TaskSpec
+from vlm.backbones import make_backbone
 
 
 class VideoScorer:
@@ -89,7 +89,7 @@ class VideoScorer:
         return out
 
     def _record(self, ep: Episode, frames: dict[str, Any], segments: list[Segment], length: int) -> None:
-        from harness.recording import SegmentScore, record_episode, recording_path
+        from runtime.recording import SegmentScore, record_episode, recording_path
 
         name = self.backbone.display_name
         scores = [SegmentScore(s.start, length, s.view, s.score, name) for s in segments]

@@ -23,10 +23,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from harness.backbones.base import TorchBackbone
-from harness.backbones.checkpoint import load_checked, read_state_dict
-from harness.backbones.openclip import import_open_clip
-from harness.backbones.preprocessing import (
+from vlm.backbones.base import TorchBackbone
+from vlm.backbones.checkpoint import load_checked, read_state_dict
+from vlm.backbones.openclip import import_open_clip
+from vlm.backbones.preprocessing import (
     CLIP_RESIZE_MODES,
     OPENAI_CLIP_MEAN,
     OPENAI_CLIP_STD,
@@ -91,7 +91,7 @@ def make_clip(name: str = DEFAULT_CLIP, *, device: str = "cpu", batch_size: int 
               task: object = None, random_weights: bool = False, frames_per_clip: int = 1,
               pooling: str = "mean", download: bool = False) -> ClipBackbone:
     """Build ``clip:<model>/<tag>`` with the resolved weights (``random_weights=True``: benchmarks/tests only)."""
-    from harness.backbones.weights import parse_clip_name, resolve_backbone_weights
+    from vlm.backbones.weights import parse_clip_name, resolve_backbone_weights
 
     model_name, tag = parse_clip_name(name)
     path = None if random_weights else resolve_backbone_weights(name, weights, download)

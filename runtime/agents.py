@@ -21,8 +21,8 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 from core.registry import Registry
-from harness.config import AgentConfig, RunConfig
 from methods.base import AgentSpec, BatchReward, RelaySpec
+from runtime.config import AgentConfig, RunConfig
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,7 @@ class LibraryInternal:
     names: tuple[str, ...]
     """Attributes an instance must have (methods of the class, or attributes the library sets in ``__init__``)."""
     use: str
-    """What this module (or the loop in harness/training.py) does with them."""
+    """What this module (or the loop in runtime/training.py) does with them."""
     behaviour: str = ""
     """The behaviour relied on beyond the names existing; empty: the names are all. Each is checked by a test."""
 
@@ -72,7 +72,7 @@ LIBRARY_INTERNALS: tuple[LibraryInternal, ...] = (
     LibraryInternal(
         "loop.rewards_in_place", "stable_baselines3.common.off_policy_algorithm:OffPolicyAlgorithm",
         ("collect_rollouts",),
-        "HarnessCallback (harness/training.py) shapes callback.locals['rewards'] in place in _on_step",
+        "HarnessCallback (runtime/training.py) shapes callback.locals['rewards'] in place in _on_step",
         "the rewards array in callback.locals after on_step() is the one stored in the replay buffer"),
     LibraryInternal(
         "loop.counters", "stable_baselines3.common.off_policy_algorithm:OffPolicyAlgorithm",
@@ -112,7 +112,7 @@ LIBRARY_INTERNALS: tuple[LibraryInternal, ...] = (
 )
 """Every private SB3/SBX attribute and behaviour this module (and the loop's callback) relies on, in one place.
 
-Not listed: gymnasium's ``_np_random`` (harness/envs.py) and SB3's public API (learn, predict, callbacks)."""
+Not listed: gymnasium's ``_np_random`` (runtime/envs.py) and SB3's public API (learn, predict, callbacks)."""
 
 
 @dataclass(frozen=True)
@@ -173,7 +173,7 @@ class ShapedReplayBuffer(ReplayBuffer):
 
     The callback hands the step's parts over with `stage_parts` before SB3 stores the transition; without
     them (task-only) the stored reward is r_task. Also stored per transition: ``successes``
-    (``info["success"]``). `relabel` recomputes every stored reward with `harness.shaping.shaped_reward`
+    (``info["success"]``). `relabel` recomputes every stored reward with `runtime.shaping.shaped_reward`
     from the parts. ``batch_reward``, when set, replaces the stored reward of every sampled batch.
     Observations are stored as float32 (what the networks consume anyway), halving memory; sampling uses
     the buffer's own seeded generator so checkpoints capture it. With ``obs_norm`` (SimBa's RSNorm) every stored
@@ -280,7 +280,7 @@ class ShapedReplayBuffer(ReplayBuffer):
     def relabel(self, reward: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]) -> int:
         """rewards = reward(obs, r_task, bonus) for every stored transition, in chunks; returns how many.
 
-        ``reward`` is eq. (8) with the method's current r_VLM (`harness.shaping.Shaping.relabel_reward`).
+        ``reward`` is eq. (8) with the method's current r_VLM (`runtime.shaping.Shaping.relabel_reward`).
         """
         rows = self.buffer_size if self.full else self.pos
         obs = self.observations[:rows].reshape(rows * self.n_envs, -1)
@@ -653,7 +653,7 @@ def relay_config(cfg: AgentConfig, overrides: dict[str, Any]) -> AgentConfig:
     the defaults (a relay is the spec's plain agent whatever the main one is), then the spec's ``overrides``."""
     from dataclasses import replace
 
-    from harness.config import AGENT_PRESETS
+    from runtime.config import AGENT_PRESETS
 
     plain = AgentConfig()
     reset = {k: getattr(plain, k) for k in AGENT_PRESETS.get(cfg.name, {})}

@@ -278,7 +278,7 @@ def record_episode(path: str | Path, *, frames: Mapping[str, Any], obs: np.ndarr
                    task_rewards: np.ndarray | None = None, physics_states: np.ndarray | None = None,
                    scene: Mapping[str, np.ndarray] | None = None, segment_scores: Sequence[SegmentScore] = (),
                    metadata: Mapping[str, Any] | None = None, dt: float = 0.05, image_format: str = "png") -> Path:
-    """Write a whole episode at once. ``frames``: view -> `SegmentFrames` (from harness.segments) or (steps, frames)."""
+    """Write a whole episode at once. ``frames``: view -> `SegmentFrames` (from runtime.segments) or (steps, frames)."""
     with EpisodeRecorder(path, dt=dt, image_format=image_format, metadata=metadata) as rec:
         for view, item in frames.items():
             steps, imgs = (item.indices, item.frames) if hasattr(item, "indices") else item
@@ -386,7 +386,7 @@ def rerender(rec: Recording, views: Sequence[str] | None = None, model: Any = No
     ``model``: the task's MjModel when the caller has one (any scene: it is copied); else one is built."""
     import tasks as task_registry
     from core.rendering import SceneRenderer
-    from harness.config import EnvConfig, RenderConfig
+    from runtime.config import EnvConfig, RenderConfig
 
     if rec.physics_states is None:
         raise ValueError(f"{rec.path} holds no physics states: it cannot be re-rendered")

@@ -35,10 +35,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from harness.backbones.base import TorchBackbone
-from harness.backbones.checkpoint import load_checked, read_state_dict
-from harness.backbones.preprocessing import viclip_preprocess
-from harness.backbones.tokenizer import ClipBPETokenizer
+from vlm.backbones.base import TorchBackbone
+from vlm.backbones.checkpoint import load_checked, read_state_dict
+from vlm.backbones.preprocessing import viclip_preprocess
+from vlm.backbones.tokenizer import ClipBPETokenizer
 
 
 @dataclass(frozen=True)
@@ -257,7 +257,7 @@ def make_viclip(variant: str, *, device: str = "cpu", batch_size: int = 32, weig
     ``config`` (or keyword overrides of its fields) builds a reduced model of the same architecture,
     for tests; ``random_weights=True`` keeps the random initialisation (benchmarks only, never training).
     """
-    from harness.backbones.weights import resolve_backbone_weights
+    from vlm.backbones.weights import resolve_backbone_weights
 
     cfg = config or VICLIP_CONFIGS[variant]
     if overrides:
@@ -270,7 +270,7 @@ def make_viclip(variant: str, *, device: str = "cpu", batch_size: int = 32, weig
         load_checked(model, state, str(path), name=name)
     vocab = vocab_path
     if vocab is None:
-        from harness.backbones.tokenizer import find_bpe_vocab
+        from vlm.backbones.tokenizer import find_bpe_vocab
 
         if find_bpe_vocab() is None:
             vocab = str(resolve_backbone_weights("clip-bpe-vocab", None, download))

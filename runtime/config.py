@@ -349,7 +349,7 @@ def parse_view_bias(text: str) -> dict[str, float]:
 
 def check_backbone(name: str) -> None:
     """``vlm.backbone`` is registered (or a ``clip:<model>/<tag>``); else a ConfigError listing the valid names."""
-    from harness.backbones import backbone_factory
+    from vlm.backbones import backbone_factory
 
     try:
         backbone_factory(name)
@@ -398,7 +398,7 @@ class ObsConfig:
 
 def parse_visual(text: str) -> tuple[str, str | None]:
     """``obs.visual`` -> (encoder, view or None), the encoder checked against the registry; else a ConfigError."""
-    from harness.encoders import encoder_factory, split_visual
+    from vlm.encoders import encoder_factory, split_visual
 
     encoder, view = split_visual(text.strip())
     if view is not None and not view.strip():

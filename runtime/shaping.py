@@ -31,7 +31,7 @@ class Shaping:
     """Eq. (8) with a method's weight, task-reward scale and r^VLM: the online rewards and the relabel rewards.
 
     ``state_dim``: the width of the state part of an observation when observations carry more (a visual
-    embedding appended, `harness.observations`); every batch the method scores is cut to it, so reward models
+    embedding appended, `runtime.observations`); every batch the method scores is cut to it, so reward models
     see states only. None: observations are states.
     """
 

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from harness.backbones.base import VideoTextBackbone
+from vlm.backbones.base import VideoTextBackbone
 
 LABEL = "synthetic (test instrument, not a VLM)"
 
