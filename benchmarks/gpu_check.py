@@ -228,6 +228,7 @@ def part_run(sizes: dict[str, Any], device: str, tiny: bool, out: Path) -> dict[
     """An MVR run on window-close with ViCLIP-L (random weights) under ``out``, timed by activity."""
     import jax
 
+    import runtime.session as session_mod
     import runtime.training as training
     import runtime.video as video
     from methods import METHODS
@@ -246,16 +247,16 @@ def part_run(sizes: dict[str, Any], device: str, tiny: bool, out: Path) -> dict[
 
     video.make_backbone = make_random_viclip
     video.render_segments = timers.wrap("rendering", video.render_segments)
-    training.evaluate = timers.wrap("evaluation", training.evaluate)
+    session_mod.evaluate = timers.wrap("evaluation", session_mod.evaluate)
     method_cls = METHODS.info("mvr").cls
     method_cls.update = timers.wrap("reward model (fits, relabeling)", method_cls.update)
-    real_learn = training.TrainingSession.learn
+    real_learn = session_mod.TrainingSession.learn
 
     def learn(session: Any) -> None:
         timers.marks["learn_start"] = _now()
         real_learn(session)
 
-    training.TrainingSession.learn = learn
+    session_mod.TrainingSession.learn = learn
     import sbx
 
     real_train = sbx.TQC.train

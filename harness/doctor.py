@@ -11,7 +11,6 @@ line for each thing that stops a default run; the exit status is 1 when there is
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import os
 import platform
@@ -30,7 +29,7 @@ VERSIONED = ("sbx-rl", "stable-baselines3", "sb3-contrib", "jax", "jaxlib", "fla
              "metaworld", "gymnasium", "dm-control", "numpy")
 """The libraries whose versions doctor shows beside their pyproject.toml requirement."""
 CONTRACT_PINNED = ("sbx-rl", "stable-baselines3", "sb3-contrib")
-"""Pinned because runtime/agents.py relies on their internals (tests/test_sb3_contract.py)."""
+"""Pinned because runtime/agents/ relies on their internals (tests/test_sb3_contract.py)."""
 JAX_CUDA_PLUGINS = ("jax-cuda12-plugin", "jax-cuda13-plugin")
 RENDER_SIZE = 224
 FIX_CUDA = "make install ACCEL=cuda"
@@ -387,18 +386,15 @@ def check_internals(objects: list[Any]) -> tuple[int, list[str]]:
 
     checked, missing = 0, []
     for entry in LIBRARY_INTERNALS:
-        module, _, qual = entry.owner.partition(":")
         try:
-            cls: Any = importlib.import_module(module)
-            for part in qual.split("."):
-                cls = getattr(cls, part)
+            cls = entry.owner_class()
         except (ImportError, AttributeError):
             missing.append(f"{entry.owner} (gone)")
             continue
         carriers = [o for o in objects if isinstance(o, cls)]
         if carriers:
             checked += 1
-            missing += sorted({f"{type(o).__name__}.{n}" for o in carriers for n in entry.names if not hasattr(o, n)})
+            missing += sorted({m for o in carriers for m in entry.missing(o)})
     return checked, missing
 
 

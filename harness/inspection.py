@@ -28,7 +28,8 @@ import numpy as np
 from core.rendering import SceneRenderer
 from harness.trained import TrainedRun, load_trained
 from methods.base import ReferenceSequence
-from runtime.recording import encode_png, list_recordings, read_recording, recording_path
+from runtime.images import encode_png
+from runtime.recording import list_recordings, read_recording, recording_path
 from runtime.runs import RunDirError, atomic_write_json, atomic_write_text
 from runtime.segments import frame_indices
 from runtime.shaping import Shaping

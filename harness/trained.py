@@ -39,7 +39,7 @@ from runtime.runs import (
     select_checkpoint,
     verify_checkpoint,
 )
-from runtime.training import build_method, make_env_fn
+from runtime.session import build_method, make_env_fn
 from runtime.video import VideoScorer
 from tasks.base import TaskSpec
 

@@ -5,8 +5,8 @@ run directories only: task facts and method titles come from each run's ``meta.j
 ``tasks``, ``methods`` or ``harness``.
 """
 
+from reports.catalog import Catalog
 from reports.load import (
-    Catalog,
     MetaError,
     RunRecord,
     Score,

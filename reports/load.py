@@ -23,7 +23,16 @@ from typing import Any, Literal, TypedDict
 
 import numpy as np
 
-from reports.normalisation import normalise, random_return
+from core.run_format import (
+    CONFIG_FILE,
+    EVAL_FILE,
+    META_FILE,
+    META_METHOD_KEYS,
+    META_TASK_KEYS,
+    SUMMARY_FILE,
+    read_table,
+)
+from reports.normalisation import normalise
 
 
 class TaskInfo(TypedDict):
@@ -37,10 +46,6 @@ class TaskInfo(TypedDict):
 TaskInfoFn = Callable[[str, str], TaskInfo]
 """``task_info(suite, task) -> TaskInfo``: how tables learn task facts (``Catalog.info``)."""
 
-META_TASK_KEYS = ("suite", "name", "metric", "max_return", "success_bar")
-"""Keys a run's ``meta.json`` ``task`` entry must have (written by the harness since meta schema 2)."""
-META_METHOD_KEYS = ("name", "title", "order", "column")
-"""Keys a run's ``meta.json`` ``method`` entry must have."""
 MIGRATE_HINT = "python -m harness.migrate"
 """The command that adds the task and method entries to run directories written before meta schema 2."""
 
@@ -145,33 +150,19 @@ def _read_json(path: Path) -> dict[str, Any]:
     return data
 
 
-def _float(value: str | None) -> float:
-    if value is None or value.strip() == "":
-        return math.nan
-    return float(value)
-
-
 def read_eval_csv(path: Path) -> list[EvalRow]:
-    """Rows of an ``eval.csv`` sorted by step; unknown extra columns are ignored, a missing file gives []."""
+    """Rows of an ``eval.csv`` sorted by step, read with the run format's one table reader (a damaged line is a
+    one-line ValueError); unknown extra columns are ignored, a missing file gives []."""
     if not path.is_file():
         return []
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        missing = [c for c in ("step", "return_mean") if c not in (reader.fieldnames or [])]
-        if missing:
-            raise ValueError(f"{path}: missing column(s) {', '.join(missing)}; header is {reader.fieldnames}")
-        rows = []
-        for line, rec in enumerate(reader, start=2):
-            try:
-                rows.append(EvalRow(
-                    step=int(float(rec["step"])),
-                    return_mean=_float(rec.get("return_mean")),
-                    return_std=_float(rec.get("return_std")),
-                    success_rate=_float(rec.get("success_rate")),
-                    episodes=int(float(rec["episodes"])) if rec.get("episodes") else 0,
-                ))
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"{path}:{line}: cannot parse row {rec} ({exc})") from None
+    header = path.read_text().partition("\n")[0]
+    fields = next(csv.reader([header]), [])
+    missing = [c for c in ("step", "return_mean") if c not in fields]
+    if missing:
+        raise ValueError(f"{path}: missing column(s) {', '.join(missing)}; header is {fields}")
+    rows = [EvalRow(step=int(r["step"]), return_mean=r.get("return_mean", math.nan),
+                    return_std=r.get("return_std", math.nan), success_rate=r.get("success_rate", math.nan),
+                    episodes=int(r.get("episodes", 0))) for r in read_table(path)]
     return sorted(rows, key=lambda r: r.step)
 
 
@@ -179,7 +170,7 @@ def _meta_entries(
     run_dir: Path, meta: dict[str, Any] | None, root: Path | None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """The ``task`` and ``method`` entries of a run's meta.json; a clear one-line error where they are missing."""
-    where = run_dir / "meta.json"
+    where = run_dir / META_FILE
     fix = f"add them with `{MIGRATE_HINT} {root or run_dir}` (or rerun the run with --force)"
     if meta is None:
         raise MetaError(f"{run_dir}: no meta.json, so no task facts (metric, max_return, success_bar) to report; "
@@ -208,15 +199,15 @@ def load_run(run_dir: Path, root: Path | None = None) -> RunRecord:
     the budget): the summary's ``steps`` is used then; ``backbone`` is read from the top level or, failing that,
     from ``vlm.backbone``. ``root`` (the runs directory) only words the error of a run without those entries.
     """
-    cfg_path = run_dir / "config.json"
+    cfg_path = run_dir / CONFIG_FILE
     cfg = _read_json(cfg_path)
     missing = [k for k in REQUIRED_CONFIG_KEYS if k not in cfg]
     if missing:
         raise ValueError(f"{cfg_path}: missing key(s) {', '.join(missing)} (needs {', '.join(REQUIRED_CONFIG_KEYS)})")
-    meta = _read_json(run_dir / "meta.json") if (run_dir / "meta.json").is_file() else None
+    meta = _read_json(run_dir / META_FILE) if (run_dir / META_FILE).is_file() else None
     task_facts, method_facts = _meta_entries(run_dir, meta, root)
     meta = meta or {}
-    summary = _read_json(run_dir / "summary.json") if (run_dir / "summary.json").is_file() else None
+    summary = _read_json(run_dir / SUMMARY_FILE) if (run_dir / SUMMARY_FILE).is_file() else None
     agent = cfg.get("agent")
     agent_name = agent.get("name") if isinstance(agent, dict) else agent
     vlm: dict[str, Any] = cfg["vlm"] if isinstance(cfg.get("vlm"), dict) else {}
@@ -237,7 +228,7 @@ def load_run(run_dir: Path, root: Path | None = None) -> RunRecord:
         env_version=meta.get("env_version"),
         versions=dict(meta.get("versions") or {}),
         git_commit=meta.get("git_commit"),
-        evals=read_eval_csv(run_dir / "eval.csv"),
+        evals=read_eval_csv(run_dir / EVAL_FILE),
         summary=summary,
         config=cfg,
         task_facts=task_facts,
@@ -252,7 +243,7 @@ def load_runs(root: Path | str) -> list[RunRecord]:
         raise FileNotFoundError(f"runs directory {root} does not exist")
     if not root.is_dir():
         raise NotADirectoryError(f"runs directory {root} is not a directory")
-    dirs = sorted(p.parent for p in root.rglob("config.json"))
+    dirs = sorted(p.parent for p in root.rglob(CONFIG_FILE))
     found = set(dirs)
     # a config.json below a run directory (a checkpoint, a model cache) belongs to that run, not a new one
     runs = [load_run(d, root) for d in dirs if not any(a in found for a in d.parents)]
@@ -321,94 +312,6 @@ LONG_TABLE_COLUMNS = (
     "episodes", "metric", "score", "normalised", "budget", "run_steps", "env_version", "agent", "backbone",
     "complete", "path",
 )
-
-
-def _facts_key(facts: dict[str, Any]) -> tuple[Any, ...]:
-    return facts["metric"], facts["max_return"], facts["success_bar"]
-
-
-@dataclass
-class Catalog:
-    """What reports know about tasks and methods, gathered from the runs' ``meta.json`` (never from imports).
-
-    Per task the facts of its first run (by path) are used; ``conflicts`` lists tasks whose runs disagree on
-    metric, max_return or success_bar. A suite's canonical task order is the ``suite_tasks`` list its runs
-    recorded (the suite's tasks in the paper's table order), so a requested task without runs is still known.
-    """
-
-    tasks: dict[tuple[str, str], dict[str, Any]] = field(default_factory=dict)
-    suites: dict[str, list[str]] = field(default_factory=dict)
-    methods: dict[str, dict[str, Any]] = field(default_factory=dict)
-    conflicts: dict[tuple[str, str], dict[tuple[Any, ...], list[Path]]] = field(default_factory=dict)
-    normalisation: str = "max-return"
-    """How `normalise` turns returns into scores (`reports.normalisation.NORMALISATIONS`)."""
-
-    @classmethod
-    def from_runs(cls, runs: Iterable[RunRecord]) -> Catalog:
-        cat = cls()
-        seen: dict[tuple[str, str], dict[tuple[Any, ...], list[Path]]] = {}
-        for r in sorted(runs, key=lambda r: str(r.path)):
-            key = (r.suite, r.task)
-            cat.tasks.setdefault(key, r.task_facts)
-            seen.setdefault(key, {}).setdefault(_facts_key(r.task_facts), []).append(r.path)
-            order = cat.suites.setdefault(r.suite, [])
-            for t in [*(r.task_facts.get("suite_tasks") or ()), r.task]:
-                if t not in order:
-                    order.append(t)
-            cat.methods.setdefault(r.method, r.method_facts)
-        cat.conflicts = {k: v for k, v in seen.items() if len(v) > 1}
-        return cat
-
-    def info(self, suite: str, task: str) -> TaskInfo:
-        """Metric, max_return and success bar of a task that has runs; other names fail listing the known ones."""
-        try:
-            f = self.tasks[(suite, task)]
-        except KeyError:
-            known = ", ".join(f"{s}/{t}" for s, t in self.tasks) or "(none)"
-            raise KeyError(f"no task facts for {suite}/{task}: no run of it here; tasks with runs: {known}") from None
-        return TaskInfo(metric=f["metric"], max_return=f["max_return"], success_bar=f["success_bar"])
-
-    def normalise(self, value: float, suite: str, task: str) -> float:
-        """``value`` (the task's metric) as a normalised score under this catalog's `normalisation`."""
-        info = self.info(suite, task)
-        random = random_return(suite, task) if self.normalisation == "random-success" and info["metric"] == "return" \
-            else None
-        return normalise(value, info["metric"], info["max_return"], info["success_bar"], self.normalisation, random)
-
-    def title(self, suite: str, task: str) -> str:
-        """The task's row title (``Sit_Simple``) as its runs recorded it; the name where none did."""
-        return str(self.tasks.get((suite, task), {}).get("title") or task)
-
-    def titles(self, suite: str, tasks: Iterable[str]) -> dict[str, str]:
-        return {t: self.title(suite, t) for t in tasks}
-
-    def suite_tasks(self, suite: str) -> list[str]:
-        """Every task of the suite the runs know of, in canonical order."""
-        return list(self.suites.get(suite, ()))
-
-    def order_tasks(self, suite: str, tasks: Iterable[str]) -> list[str]:
-        """Tasks in the suite's canonical order, unknown ones alphabetically after."""
-        canon = self.suite_tasks(suite)
-        tasks = set(tasks)
-        return [t for t in canon if t in tasks] + sorted(tasks - set(canon))
-
-    def groups(self, suite: str, tasks: Iterable[str]) -> list[list[str]] | None:
-        """The tasks split by their recorded group (humanoid: dynamic, static), in canonical order; None without."""
-        out: dict[str, list[str]] = {}
-        for t in self.order_tasks(suite, tasks):
-            group = self.tasks.get((suite, t), {}).get("group")
-            if group:
-                out.setdefault(str(group), []).append(t)
-        return list(out.values()) or None
-
-    def method_title(self, method: str) -> str:
-        """The method's registered report title (``MVR``; ``TQC`` for task-only)."""
-        return str(self.methods.get(method, {}).get("title") or method)
-
-    def method_order(self, method: str) -> int:
-        """The method's registration order (the column order); methods without it come last."""
-        order = self.methods.get(method, {}).get("order")
-        return 1 << 30 if order is None else int(order)
 
 
 def curve(runs: Sequence[RunRecord], info: TaskInfo) -> tuple[np.ndarray, np.ndarray]:

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from reports.catalog import Catalog
 from reports.load import (
     LONG_TABLE_COLUMNS,
-    Catalog,
     RunRecord,
     Score,
     curve,

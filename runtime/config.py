@@ -36,6 +36,7 @@ from core.config import (
 )
 from core.registry import UnknownNameError
 from methods import METHODS, MethodInfo
+from runtime.agent_kinds import AGENTS, agent_names, agent_presets
 
 __all__ = ["AGENT_NAMES", "AGENT_PRESETS", "BUDGETS", "MAX_SEED", "MAX_STEPS", "SMOKE_PRESET", "AgentConfig",
            "CheckpointConfig", "ConfigError", "EnvConfig", "EvalConfig", "LogConfig", "ObsConfig", "RenderConfig",
@@ -49,12 +50,9 @@ MAX_SEED = 2**31 - 1
 """The largest run seed and eval seed offset: their sum (the eval env's seed) stays a valid numpy seed (< 2**32)."""
 
 
-AGENT_NAMES = ("tqc", "sac", "simba-tqc", "simba-sac", "crossq", "simba-crossq")
-"""``agent.name`` choices (``harness list agents`` describes them); ``ppo`` only comes from a method's AgentSpec."""
-SBX_ONLY_AGENTS = ("simba-tqc", "simba-sac", "crossq", "simba-crossq")
-"""Agents SBX has and SB3/sb3-contrib has not (SimBa networks, CrossQ)."""
-CONSTANT_LR_AGENTS = ("crossq", "simba-crossq")
-"""SBX's CrossQ builds its optimisers without ``inject_hyperparams``: the learning rate stays at its first value."""
+AGENT_NAMES = agent_names()
+"""``agent.name`` choices (``harness list agents`` describes them): the selectable entries of `AGENTS`
+(runtime/agent_kinds.py, where each agent's facts live); ``ppo`` only comes from a method's AgentSpec."""
 
 
 @dataclass(frozen=True)
@@ -63,7 +61,7 @@ class AgentConfig:
 
     SECTION: ClassVar[str] = "agent"
 
-    name: Literal["tqc", "sac", "simba-tqc", "simba-sac", "crossq", "simba-crossq"] = "tqc"
+    name: Literal[agent_names()] = "tqc"  # the registry's names when the type is first resolved (core.config)
     """Algorithm: TQC (the paper's), SAC, their SimBa-network versions, CrossQ or CrossQ with SimBa networks
     (``harness list agents``); a name other than tqc/sac starts from its published settings (AGENT_PRESETS)."""
     backend: Literal["sbx", "sb3"] = "sbx"
@@ -135,11 +133,12 @@ class AgentConfig:
             raise ConfigError(f"agent.learning_rate_end ({self.learning_rate_end:g}) must be <= "
                               f"agent.learning_rate_start ({self.learning_rate_start:g}): the rate decays from start "
                               "to end")
-        if self.name in CONSTANT_LR_AGENTS and self.learning_rate_end != self.learning_rate_start:
+        kind = AGENTS.get(self.name) if self.name in AGENTS else None
+        if kind is not None and kind.constant_lr and self.learning_rate_end != self.learning_rate_start:
             raise ConfigError(f"agent.name={self.name} keeps a constant learning rate (SBX's CrossQ has no schedule): "
                               f"set agent.learning_rate_end={self.learning_rate_start:g} (= agent.learning_rate_start)")
         if self.backend == "sb3":
-            if self.name in SBX_ONLY_AGENTS:
+            if kind is not None and "sb3" not in kind.backends:
                 raise ConfigError(f"agent.name={self.name} needs agent.backend=sbx: SB3 and sb3-contrib have no SimBa "
                                   "networks or CrossQ")
             if self.policy_delay != 1:
@@ -173,43 +172,11 @@ class AgentConfig:
                 raise ConfigError(f"agent.ent_coef must be a positive finite float, got {self.ent_coef!r}")
 
 
-_SIMBA: dict[str, Any] = {
-    # SimBa (Lee et al. 2024, "SimBa: Simplicity Bias for Scaling Up Parameters in Deep RL"), SAC with SimBa
-    # networks as published: SonyResearch/simba configs/agent/sac_simba.yaml, configs/base.yaml and
-    # configs/buffer/numpy_uniform.yaml (commit 4e83770b)
-    "learning_rate_start": 1e-4, "learning_rate_end": 1e-4,  # actor/critic_learning_rate 1e-4, no schedule
-    "weight_decay": 1e-2,                                     # actor/critic_weight_decay (AdamW)
-    "net_arch": (128,),                                       # actor_num_blocks 1, actor_hidden_dim 128
-    "critic_net_arch": (512, 512),                            # critic_num_blocks 2, critic_hidden_dim 512
-    "tau": 0.005,                                             # target_tau
-    "ent_coef": "auto_0.01",                                  # temp_initial_value 0.01
-    "target_entropy_scale": 0.5,                              # temp_target_entropy_coef -0.5
-    "gradient_steps": 32,                                     # updates_per_interaction_step 2 (x 16 transitions)
-    "learning_starts": 5_000,                                 # buffer min_length 5000
-    "normalize_obs": True,                                    # normalize_observation (RSNorm)
-    "use_sde": False,                                         # a Gaussian policy, no gSDE
-}
-_CROSSQ: dict[str, Any] = {
-    # CrossQ (Bhatt et al., ICLR 2024): the authors' adityab/CrossQ train.py, ``-algo crossq`` (commit 2811ad1e);
-    # no target networks and batch renormalisation (momentum 0.99) are SBX CrossQ's own defaults
-    "learning_rate_start": 1e-3, "learning_rate_end": 1e-3,  # -lr 1e-3, actor and critic
-    "adam_beta1": 0.5,                                        # adam_b1 0.5 (b2 0.999)
-    "policy_delay": 3,                                        # policy_delay 3
-    "net_arch": (256, 256),                                   # pi [256, 256]
-    "critic_net_arch": (2048, 2048),                          # qf [2048, 2048] ("wider critics")
-    "learning_starts": 5_000,                                 # -learning_starts 5000
-    "use_sde": False,                                         # utd 1 = our 16 gradient steps per 16 transitions
-}
-AGENT_PRESETS: dict[str, dict[str, Any]] = {
-    "simba-tqc": _SIMBA,
-    "simba-sac": _SIMBA,
-    "crossq": _CROSSQ,
-    # no published configuration: CrossQ's algorithm settings with SimBa's widths, blocks and weight decay
-    "simba-crossq": {**_CROSSQ, "net_arch": (128,), "critic_net_arch": (512, 512), "weight_decay": 1e-2},
-}
+AGENT_PRESETS: dict[str, dict[str, Any]] = agent_presets()
 """The published settings an agent starts from (``agent.<field>`` values; tqc and sac: the dataclass defaults, the
-MVR paper's). Applied after the defaults and before the budget preset, the config file and ``--set``. The harness
-around the agent (``env.n_envs`` = 8, 16-transition rollouts, evaluation) stays the paper's for every agent."""
+MVR paper's): each `AgentKind.preset` of runtime/agent_kinds.py, with its sources there. Applied after the defaults
+and before the budget preset, the config file and ``--set``. The harness around the agent (``env.n_envs`` = 8,
+16-transition rollouts, evaluation) stays the paper's for every agent."""
 
 
 @dataclass(frozen=True)
@@ -610,8 +577,8 @@ def resolve_config(
     except UnknownNameError as err:
         raise ConfigError(f"method={method!r}: {err}") from None
     agent_name = merged.get("agent.name", cfg.agent.name)
-    if isinstance(agent_name, str) and agent_name in AGENT_PRESETS:  # a bad name fails below, listing the choices
-        cfg = apply_overrides(cfg, {f"agent.{k}": v for k, v in AGENT_PRESETS[agent_name].items()})
+    if isinstance(agent_name, str) and agent_name in AGENTS:  # a bad name fails below, listing the choices
+        cfg = apply_overrides(cfg, {f"agent.{k}": v for k, v in AGENTS.get(agent_name).preset.items()})
     budget = merged.get("budget", cfg.budget)
     if budget not in BUDGETS:
         raise ConfigError(f"budget={budget!r} is not valid; choose one of: {', '.join(BUDGETS)}")

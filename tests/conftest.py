@@ -30,7 +30,8 @@ class Killed(Exception):
 
 def train_killed(cfg, monkeypatch, after: int = 1) -> None:
     """Train ``cfg`` and kill it right after its ``after``-th checkpoint (0: at the first, before writing it)."""
-    from runtime.training import TrainingSession, train
+    from runtime.session import TrainingSession
+    from runtime.training import train
 
     real = TrainingSession.checkpoint
     count = {"n": 0}

@@ -16,12 +16,17 @@ from sbx.sac.policies import SACPolicy, SimbaSACPolicy
 from sbx.tqc.policies import SimbaTQCPolicy, TQCPolicy
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from runtime.agent_kinds import agent_names
 from runtime.agents import (
     AGENTS,
+    AgentKind,
+    HarnessAgent,
+    HarnessPolicy,
     ObsNormalizer,
     ShapedReplayBuffer,
     agent_state_bytes,
     build_agent,
+    library_class,
     load_agent_state_bytes,
     relay_config,
 )
@@ -99,7 +104,9 @@ def test_build_agent_makes_the_sbx_class_and_policy_with_the_configured_values(n
     cfg = agent_cfg(name)
     model = build_agent(cfg, pendulum(), seed=0, total_steps=1000, n_envs=2)
     algo, policy = BUILT[name]
-    assert type(model) is algo and type(model.policy) is policy
+    assert library_class(model) is algo and library_class(model.policy) is policy  # under the harness's subclasses
+    assert isinstance(model, HarnessAgent) and isinstance(model.policy, HarnessPolicy)
+    assert type(model).__bases__ == (HarnessAgent, algo) and type(model.policy).__bases__ == (HarnessPolicy, policy)
     assert model.policy.net_arch_pi == [16] and model.policy.net_arch_qf == [16, 16]
     assert (model.batch_size, model.gradient_steps, model.learning_starts, model.gamma, model.use_sde) == (
         32, cfg.gradient_steps, cfg.learning_starts, 0.99, cfg.use_sde)
@@ -242,3 +249,42 @@ def test_runs_made_before_these_options_keep_their_ids():
         assert len(earlier["agent"]) == len(cfg["agent"]) - 6 and config_digest(earlier) == config_digest(cfg)
     simba = to_dict(resolve_config({"agent.name": "simba-sac"}))
     assert config_digest(simba) != config_digest({**simba, "agent": {**simba["agent"], "normalize_obs": False}})
+
+
+# --------------------------------------------------------------------------------- a new agent is one entry
+
+TOY = AgentKind("sac", backends={"sbx": "sbx:SAC"}, constant_lr=True, sources="this test", preset={
+    "learning_rate_start": 3e-4, "learning_rate_end": 3e-4, "net_arch": (16,), "critic_net_arch": (16, 16),
+    "batch_size": 32, "buffer_size": 2_000, "learning_starts": 100, "gradient_steps": 4, "use_sde": False})
+"""A tiny SAC preset, SBX only, with a constant learning rate."""
+
+
+@pytest.fixture
+def toy_agent():
+    """``toy-sac`` registered as a user would (one `AGENTS.register`), removed afterwards; the config's field types
+    (cached by core.config) are re-read so that ``agent.name`` accepts it."""
+    from core.config import type_hints
+
+    AGENTS.register("toy-sac", TOY, "a toy SAC preset for tests: 16-wide networks, 100 warm-up transitions")
+    type_hints.cache_clear()
+    try:
+        yield TOY
+    finally:
+        AGENTS._entries.pop("toy-sac")
+        type_hints.cache_clear()
+
+
+def test_a_registered_agent_preset_resolves_checks_builds_and_trains(toy_agent):
+    assert "toy-sac" in agent_names() and "toy-sac" not in AGENT_NAMES  # the CLI's choices are the shipped agents
+    cfg = resolve_config({"agent.name": "toy-sac", "env.n_envs": 2}).agent
+    assert (cfg.net_arch, cfg.critic_net_arch, cfg.learning_starts, cfg.use_sde) == ((16,), (16, 16), 100, False)
+    for sets, message in (({"agent.backend": "sb3"}, "agent.name=toy-sac needs agent.backend=sbx"),
+                          ({"agent.learning_rate_end": 1e-4}, "agent.name=toy-sac keeps a constant learning rate")):
+        with pytest.raises(ConfigError, match=message):  # the entry's facts are the config's checks
+            resolve_config({"agent.name": "toy-sac", **sets})
+    assert relay_config(cfg, {"name": "sac"}) == dataclasses.replace(AgentConfig(), name="sac")  # preset undone
+    model = build_agent(cfg, pendulum(), seed=0, total_steps=400, n_envs=2)
+    assert library_class(model) is sbx.SAC and library_class(model.policy) is SACPolicy
+    model.learn(400)
+    assert model.num_timesteps == 400 and model._n_updates > 0 and model._n_updates % 4 == 0  # 4 per phase
+    assert model.replay_buffer.n_stored == 400 and np.isfinite(model.replay_buffer.rewards[:200]).all()

@@ -17,7 +17,7 @@ from methods.furl.relay import RelaySchedule
 from runtime.agents import ShapedReplayBuffer
 from runtime.config import resolve_config
 from runtime.runs import RunDir, run_dir
-from runtime.training import TrainingSession
+from runtime.session import TrainingSession
 from tasks import get_task
 
 

@@ -7,7 +7,8 @@ from core.state_io import load_tree, save_tree
 from methods.mvr import MVR
 from runtime.config import resolve_config
 from runtime.runs import RunDir
-from runtime.training import TrainingSession, train
+from runtime.session import TrainingSession
+from runtime.training import train
 from tasks import get_task
 
 TINY = {

@@ -8,12 +8,11 @@ import json
 import numpy as np
 import pytest
 
+from runtime.images import decode_png, encode_png
 from runtime.recording import (
     COMPRESSED_IMAGE_SCHEMA,
     EpisodeRecorder,
     SegmentScore,
-    decode_png,
-    encode_png,
     list_recordings,
     read_recording,
     record_episode,

@@ -447,7 +447,7 @@ def test_random_success_normalisation_by_hand(humanoid_runs: Path, tmp_path: Pat
 
     table = tmp_path / "random.json"
     table.write_text(json.dumps({"tasks": {"humanoid/walk": {"mean": 100.0}, "humanoid/run": {"mean": 50.0}}}))
-    monkeypatch.setattr("reports.load.random_return", lambda s, t: normalisation.random_return(s, t, table))
+    monkeypatch.setattr("reports.catalog.random_return", lambda s, t: normalisation.random_return(s, t, table))
     res = build_report(humanoid_runs, tmp_path / "out", formats=("md", "csv"), reps=200,
                        normalisation="random-success")
     # walk (bar 700): (R - 100) / 600; run (bar 700): (R - 50) / 650

@@ -10,8 +10,8 @@ from methods.roboclip import RoboClip
 from runtime.agents import rollout_transitions
 from runtime.config import resolve_config
 from runtime.runs import RunDir
+from runtime.session import TrainingSession
 from runtime.shaping import shaped_reward
-from runtime.training import TrainingSession
 from runtime.video import VideoScorer
 from tasks import get_task
 

@@ -2,13 +2,14 @@
 installed library versions, so an upgrade that renames or changes one fails here instead of silently in results.
 
 Each entry's ``names`` are checked on agents built the harness's way (SBX TQC/SAC, SB3 SAC, sb3-contrib TQC on
-Pendulum, tiny networks); each entry with a ``behaviour`` has its own check in `BEHAVIOURS`. The last tests show the
-contract failing when an internal is renamed or changed (monkeypatched).
+Pendulum, tiny networks), on the library's part of them: a method the harness overrides in its subclasses
+(runtime/agents/overrides.py) must exist in the library with the entry's ``signature``, and its behaviour check shows
+that the library's loop calls it. Each entry with a ``behaviour`` has its own check in `BEHAVIOURS`. The last tests
+show the contract failing when an internal is renamed or changed (monkeypatched).
 """
 
 from __future__ import annotations
 
-import importlib
 import tomllib
 from collections.abc import Callable
 from importlib.metadata import version
@@ -41,25 +42,17 @@ def _agent(name: str, backend: str = "sbx", seed: int = 0) -> Any:
     return build_agent(cfg, env, seed=seed, total_steps=1000, n_envs=2)
 
 
-def owner_class(entry: LibraryInternal) -> type:
-    """The class an entry's ``owner`` (``module:Class``) names; ImportError/AttributeError when it is gone."""
-    module, _, name = entry.owner.partition(":")
-    obj: Any = importlib.import_module(module)
-    for part in name.split("."):
-        obj = getattr(obj, part)
-    return obj
-
-
 def missing_names(entry: LibraryInternal, objects: dict[str, Any]) -> list[str]:
-    """What of ``entry`` the built ``objects`` lack: its owner class, or ``Class.name`` per missing name."""
+    """What of ``entry`` the built ``objects`` lack: its owner class, or ``Class.name`` per missing name (Class: the
+    library class under the harness's subclass), ``Class.name (signature ...)`` per overridden method changed."""
     try:
-        cls = owner_class(entry)
+        cls = entry.owner_class()
     except (ImportError, AttributeError) as err:
         return [f"{entry.owner} ({err})"]
     carriers = [obj for obj in objects.values() if isinstance(obj, cls)]
     if not carriers:
         return [f"no built object is a {entry.owner}"]
-    return sorted({f"{type(obj).__name__}.{n}" for obj in carriers for n in entry.names if not hasattr(obj, n)})
+    return sorted({m for obj in carriers for m in entry.missing(obj)})
 
 
 @pytest.fixture(scope="module")
@@ -150,19 +143,23 @@ class _Probe(BaseCallback):
 
 
 def _probe_learn(model: Any, steps: int = 16) -> tuple[_Probe, list[Any]]:
-    """``learn`` with `_Probe` and ``_sample_action`` replaced on the instance (constant actions, recorded calls)."""
+    """``learn`` with `_Probe` and the harness's ``_sample_action`` override asking an ``action_hook`` that records
+    its calls and returns constant actions."""
     calls: list[Any] = []
     n = model.n_envs
 
-    def _sample_action(learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> tuple[Any, Any]:
-        calls.append((learning_starts, n_envs))
+    def hook(obs: np.ndarray, actions: np.ndarray, buffer_actions: np.ndarray) -> tuple[Any, Any]:
+        calls.append((obs.shape, actions.shape, buffer_actions.shape))
         return np.full((n, 1), 0.25, np.float32), np.full((n, 1), -0.5, np.float32)
 
-    model._sample_action = _sample_action
+    model.action_hook = hook
     probe = _Probe()
     pos = model.replay_buffer.pos
-    model.learn(total_timesteps=steps * n, callback=probe, reset_num_timesteps=False)
-    del model._sample_action
+    try:
+        model.learn(total_timesteps=steps * n, callback=probe, reset_num_timesteps=False)
+    finally:
+        del model.action_hook  # back to the class's None
+    assert calls == [((n, 3), (n, 1), (n, 1))] * steps, "the loop did not call _sample_action once per vector step"
     return probe, [model.replay_buffer, pos]
 
 
@@ -181,20 +178,30 @@ def check_loop_rewards_in_place(built: dict[str, Any]) -> None:
         assert np.all(buf.rewards[pos:pos + 16] == 7.0), f"{key}: shaping callback.locals['rewards'] is not stored"
 
 
+class _ZeroNorm:
+    """An ``obs_norm`` for `HarnessPolicy._predict` that records its calls and maps every observation to zeros."""
+
+    def __init__(self) -> None:
+        self.seen: list[int] = []
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        self.seen.append(len(obs))
+        return np.zeros_like(obs)
+
+
 def check_sbx_predict(built: dict[str, Any]) -> None:
-    policy = built["sbx_tqc"].policy
-    seen: list[tuple[int, bool]] = []
-
-    def _predict(observation: np.ndarray, deterministic: bool = False) -> np.ndarray:
-        seen.append((len(observation), deterministic))
-        return np.full((len(observation), 1), 0.5, np.float32)
-
-    policy._predict = _predict
+    model = built["sbx_tqc"]
+    obs = np.random.default_rng(0).normal(size=(3, 3)).astype(np.float32)
+    zeros, _ = model.predict(np.zeros_like(obs), deterministic=True)
+    assert not np.array_equal(model.predict(obs, deterministic=True)[0], zeros)
+    norm = _ZeroNorm()
+    model.policy.obs_norm = norm
     try:
-        action, _ = built["sbx_tqc"].predict(np.zeros((3, 3), np.float32), deterministic=True)
+        action, _ = model.predict(obs, deterministic=True)
     finally:
-        del policy._predict
-    assert seen == [(3, True)] and np.allclose(action, 1.0)  # 0.5 in [-1, 1] is 1.0 in Pendulum's [-2, 2]
+        del model.policy.obs_norm  # back to the class's None
+    assert norm.seen == [3], "predict did not call _predict once with the batch"
+    assert np.array_equal(action, zeros), "predict does not act on what _predict was given"
 
 
 def _nested_train_states(obj: Any, depth: int = 0) -> int:
@@ -275,6 +282,19 @@ def test_a_renamed_internal_fails_the_contract(monkeypatch: pytest.MonkeyPatch, 
     monkeypatch.setattr(OffPolicyAlgorithm, "_sample_action_v2", original, raising=False)  # ... to this
     missing = missing_names(entry, built)
     assert "TQC._sample_action" in missing and "SAC._sample_action" in missing
+
+
+def test_a_changed_signature_fails_the_contract(monkeypatch: pytest.MonkeyPatch, built: dict[str, Any]) -> None:
+    """An overridden method whose library signature changes fails, though the harness's override still exists."""
+    entry = next(e for e in LIBRARY_INTERNALS if e.key == "sbx.predict")
+    from sbx.tqc.policies import TQCPolicy
+
+    def _predict(self: Any, observation: np.ndarray, deterministic: bool = False, key: Any = None) -> Any:
+        raise AssertionError("never called")
+
+    monkeypatch.setattr(TQCPolicy, "_predict", _predict)
+    missing = missing_names(entry, built)
+    assert any(m.startswith("TQCPolicy._predict (signature") for m in missing), missing
 
 
 def test_a_changed_behaviour_fails_the_contract(monkeypatch: pytest.MonkeyPatch, built: dict[str, Any]) -> None:

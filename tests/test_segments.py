@@ -57,7 +57,7 @@ def test_frame_indices_of_each_alignment() -> None:
 def test_frame_alignment_is_a_config_choice_of_each_clip_method(tmp_path) -> None:
     from core.config import ConfigError
     from runtime.config import resolve_config, to_dict
-    from runtime.training import build_method
+    from runtime.session import build_method
     from tasks import get_task
 
     spec = get_task("cw10", "push")
@@ -70,7 +70,7 @@ def test_frame_alignment_is_a_config_choice_of_each_clip_method(tmp_path) -> Non
             resolve_config({"method": method, f"{method}.frame_align": "end"})
     # the run's scorer renders with the method's alignment
     from runtime.runs import RunDir
-    from runtime.training import TrainingSession
+    from runtime.session import TrainingSession
 
     cfg = resolve_config({"method": "mvr", "steps": 100, "vlm.backbone": "synthetic", "mvr.frame_align": "center",
                           "env.n_envs": 1})

@@ -15,8 +15,9 @@ from conftest import train_killed_then_resumed
 from core.config import ConfigError
 from runtime.config import resolve_config
 from runtime.runs import RunDir, run_dir
+from runtime.session import TrainingSession
 from runtime.shaping import shaped_reward
-from runtime.training import TrainingSession, train
+from runtime.training import train
 from tasks import get_task
 
 TINY = {"method": "toy", "suite": "humanoid", "task": "stand", "env.n_envs": 2, "steps": 608, "eval.every": 304,

@@ -22,8 +22,8 @@ from harness.cli import main
 from runtime.config import ObsConfig, resolve_config
 from runtime.observations import VisualObservations
 from runtime.runs import RunDir, config_digest, identity, run_dir
+from runtime.session import TrainingSession, make_env_fn
 from runtime.shaping import Shaping
-from runtime.training import TrainingSession, make_env_fn
 from tasks import get_task
 from vlm.encoders import make_encoder
 from vlm.encoders.fixed import ProjectionEncoder

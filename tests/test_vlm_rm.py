@@ -8,7 +8,7 @@ from methods.vlm_rm import VlmRm
 from methods.vlm_rm.reward import GoalBaselineReward
 from runtime.config import resolve_config
 from runtime.runs import RunDir
-from runtime.training import TrainingSession
+from runtime.session import TrainingSession
 from tasks import get_task
 
 G, B = np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]])  # target and baseline: d = (1, -1, 0)

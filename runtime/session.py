@@ -1,0 +1,365 @@
+"""One run in progress: build env, method and agent; the callback that drives the method; evaluation; checkpoints.
+
+The agent (SBX/SB3) owns the loop. `HarnessCallback` shapes each step's reward with `runtime.shaping`
+(eq. 8: r = r_task + w * r_VLM(s_t)), hands finished episodes to the method, refits and relabels between
+rollouts, evaluates and checkpoints at rollout boundaries (where a resume continues exactly). Agent-library
+internals are read and written only through `runtime.agents`. `runtime.training.train` starts or resumes one.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+import zipfile
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from core.state_io import load_tree, save_tree
+from methods import Episode, RewardMethod
+from runtime import agents as agent_lib
+from runtime.config import RunConfig, check_views
+from runtime.envs import SuccessReward, TrackedEnv
+from runtime.evaluation import evaluate, success_bar
+from runtime.observations import VisualEnv, VisualObservations, VisualVecEnv, build_visual
+from runtime.rng_state import global_rng_state, set_global_rng_state
+from runtime.runs import (
+    CheckpointWriter,
+    RunDir,
+    RunDirError,
+    atomic_write_json,
+    config_digest,
+    write_failure,
+)
+from runtime.shaping import Shaping
+from runtime.video import VideoScorer
+from tasks.base import TaskSpec
+
+CHECKPOINT_VERSION = 2  # 2: agent loop state in one entry, relay agent in relay.bin
+
+
+def build_method(cfg: RunConfig, task: TaskSpec) -> RewardMethod:
+    """The run's reward method, from its registration."""
+    info = cfg.method_info
+    info.check_variant(cfg.variant)
+    check_views(cfg, task)
+    return info.cls(cfg, task)
+
+
+def make_env_fn(task: TaskSpec, seed: int, record_physics: bool, sparse: bool,
+                visual: VisualObservations | None = None) -> Any:
+    """A factory of one tracked env (with a `FrameSource` below the tracking layer for visual observations)."""
+
+    def _make() -> TrackedEnv:
+        env = task.make_env(seed)
+        if sparse:
+            env = SuccessReward(env)
+        if visual is not None:
+            env = visual.wrap(env)
+        return TrackedEnv(env, record_physics=record_physics, handles=task.handles)
+
+    return _make
+
+
+class HarnessCallback(BaseCallback):
+    """Drives the reward method, evaluation, checkpoints and progress from inside the agent's loop."""
+
+    def __init__(self, session: TrainingSession) -> None:
+        super().__init__(verbose=0)
+        self.s = session
+
+    def _on_rollout_start(self) -> None:
+        self.s.at_rollout_boundary()
+
+    def _on_rollout_end(self) -> None:
+        self.s.policy_keys = agent_lib.policy_key_snapshot(self.model)
+
+    def _on_step(self) -> bool:
+        s = self.s
+        infos, rewards = self.locals["infos"], self.locals["rewards"]
+        # r_VLM of s_t (the state each action was taken from), before this step's episodes reach the method
+        r_vlm = s.shaping.r_vlm(agent_lib.last_obs(self.model)) if s.shaping.uses_r_vlm else None
+        bonus: np.ndarray | None = None
+        for rank, info in enumerate(infos):
+            record = info.get("episode_record")
+            if record is not None:
+                b = s.finish_episode(rank, record)
+                if b:  # an end-of-episode reward (RoboCLIP) on the final transition, kept through relabels
+                    bonus = np.zeros(len(infos), np.float32) if bonus is None else bonus
+                    bonus[rank] = b
+        if r_vlm is not None or bonus is not None:
+            r_task = np.array(rewards, np.float32)
+            rewards[:] = s.shaping.online(r_task, r_vlm, bonus)  # the array the agent stores: shaped in place
+            if s.buffer is not None:
+                s.buffer.stage_parts(r_task, bonus)
+        s.progress_tick()
+        return True
+
+    def _on_training_end(self) -> None:
+        self.s.finish()
+
+
+class TrainingSession:
+    """All state of one run in progress: env, eval env, agent, method, counters and the run directory."""
+
+    def __init__(self, cfg: RunConfig, task: TaskSpec, run: RunDir, log: Any = print) -> None:
+        self.cfg, self.task, self.run = cfg, task, run
+        self.log = log
+        """Where notices go (`train`'s ``log``): a damaged checkpoint a swap sets aside."""
+        self.method = build_method(cfg, task)
+        # visual observations: the agent sees concat(state, embedding), reward models the state part only
+        self.visual = build_visual(cfg.obs, task, cfg.render.visual)
+        self.state_dim = task.obs_dim if self.visual is not None else None
+        self.shaping = Shaping(self.method, self.state_dim)
+        sparse = self.method.sparse_task_reward
+        if sparse and task.metric != "success":
+            raise ValueError(f"variant 'sparse' needs a task with a success flag; {task.key} has none")
+        record = self.method.needs_physics
+        self.vec = DummyVecEnv(
+            [make_env_fn(task, cfg.seed + rank, record, sparse, self.visual) for rank in range(cfg.env.n_envs)]
+        )
+        self.env: DummyVecEnv | VisualVecEnv = self.vec if self.visual is None else self.visual.vec_env(self.vec)
+        eval_env = make_env_fn(task, cfg.seed + cfg.eval.seed_offset, False, False, self.visual)()
+        self.eval_env: TrackedEnv | VisualEnv = eval_env if self.visual is None else self.visual.single_env(eval_env)
+        self.eval_initial = self.eval_env.snapshot()
+        self.scorer: VideoScorer | None = None
+        if self.method.backbone is not None:  # built now, so missing weights fail before training starts
+            model, _ = task.handles(self.vec.envs[0])
+            m = self.method
+            self.scorer = VideoScorer(cfg, task, m.backbone, model, length=m.segment_length, stride=m.segment_stride,
+                                      run_dir=run.path, record=cfg.render.record, options=m.backbone_options,
+                                      align=m.frame_align)
+        self.agent = agent_lib.build_agent(cfg.agent, self.env, cfg.seed, cfg.steps or 0, cfg.env.n_envs,
+                                           spec=agent_lib.agent_spec(cfg))
+        # on-policy agents (PPO) keep no replay buffer: nothing to relabel or checkpoint between rollouts
+        self.buffer: agent_lib.ShapedReplayBuffer | None = getattr(self.agent, "replay_buffer", None)
+        self.method.setup(self.scorer.backbone.encode_text if self.scorer is not None else None)
+        if self.method.batch_reward is not None:
+            if self.buffer is None:
+                raise ValueError(f"method {cfg.method!r} rewards sampled batches and needs an off-policy agent "
+                                 "(any agent.name; not a method variant's PPO)")
+            self.buffer.batch_reward = self.shaping.batch_reward(self.method.batch_reward)
+        relay = self.method.relay_spec()
+        if relay is not None and self.state_dim is not None:
+            relay = replace(relay, batch_reward=self.shaping.batch_reward(relay.batch_reward))
+        self.relay = (agent_lib.RelayAgent(self.agent, cfg.agent, relay, cfg.steps or 0, cfg.env.n_envs)
+                      if relay is not None else None)
+        self.policy_keys: dict[str, np.ndarray] | None = agent_lib.policy_key_snapshot(self.agent)
+        self.episodes_seen = 0
+        self.last_eval_step = 0
+        self.last_ckpt_step = 0
+        self.started_at_step = 0
+        self.wall_start = time.time()
+        self.wall_before = 0.0  # wall time spent in earlier (killed) sessions of this run
+        self._bar: Any = None
+        self._setup_logger()
+
+    # --- setup ---
+    def _setup_logger(self) -> None:
+        from stable_baselines3.common.logger import configure
+
+        formats = ["tensorboard"] if self.cfg.log.tensorboard else []
+        self.agent.set_logger(configure(str(self.run.path / "tb") if formats else None, formats))
+
+    @property
+    def steps(self) -> int:
+        return int(self.agent.num_timesteps)
+
+    # --- the loop's hooks ---
+    def finish_episode(self, rank: int, record: dict[str, Any]) -> float:
+        """Hand a finished episode to the method (and its scored segments); return its end-of-episode bonus."""
+        ep = Episode(index=self.episodes_seen, env_rank=rank, end_step=self.steps, **record)
+        self.episodes_seen += 1
+        self.method.on_episode(ep)
+        views = self.method.wants_render(ep)
+        if views and self.scorer is not None:
+            segments = self.scorer.score_episode(ep, views)
+            if segments:
+                self.method.on_segments(ep, segments)
+        return float(self.method.episode_bonus(ep))
+
+    def at_rollout_boundary(self) -> None:
+        step = self.steps
+        if step == self.started_at_step and step > 0:
+            return  # the boundary a resume starts from was handled before the checkpoint
+        report = self.method.update(step)
+        if self.relay is not None and step > self.cfg.agent.learning_starts:  # when the agents train
+            self.relay.train()
+        if report is not None:
+            if report.reward_changed and self.buffer is not None:
+                t0 = time.perf_counter()
+                n = self.buffer.relabel(self.shaping.relabel_reward)
+                report.metrics["relabeled"] = float(n)
+                report.metrics["relabel_s"] = time.perf_counter() - t0
+            self.run.append_updates({"step": float(step), **report.metrics})
+            self._log_scalars("method", report.metrics, step)
+        if step >= self.last_eval_step + self.cfg.eval.every:
+            self.run_eval(step)
+        if step >= self.last_ckpt_step + self.cfg.checkpoint.every:
+            self.checkpoint(step)
+
+    def run_eval(self, step: int) -> dict[str, float]:
+        row = evaluate(self.agent, self.eval_env, self.cfg.eval.episodes, self.eval_initial,
+                       self.cfg.eval.deterministic, self.method, success_bar=success_bar(self.task))
+        row = {"step": float(step), **row, "wall_s": round(self.wall_elapsed(), 1)}
+        self.run.append_eval(row)
+        self.last_eval_step = step
+        self._log_scalars("eval", {k: v for k, v in row.items() if k not in ("step",)}, step)
+        if self._bar is not None:
+            self._bar.set_postfix(ret=f"{row['return_mean']:.1f}", succ=f"{row['success_rate']:.2f}", refresh=False)
+        return row
+
+    def _log_scalars(self, prefix: str, metrics: dict[str, float], step: int) -> None:
+        for k, v in metrics.items():
+            self.agent.logger.record(f"{prefix}/{k}", v)
+        self.agent.logger.dump(step)
+
+    def wall_elapsed(self) -> float:
+        return self.wall_before + time.time() - self.wall_start
+
+    def progress_tick(self) -> None:
+        if self._bar is not None:
+            self._bar.update(self.cfg.env.n_envs)
+
+    def finish(self) -> None:
+        step = self.steps
+        # the final step is a boundary too: a method update due now runs (and is checkpointed), as an extended
+        # run resuming from this checkpoint skips its first boundary
+        self.at_rollout_boundary()
+        if self.last_eval_step < step:
+            self.run_eval(step)
+        if self.last_ckpt_step < step:
+            self.checkpoint(step)
+        rows = self.run.read_eval()
+        final = rows[-1] if rows else {}
+        atomic_write_json(self.run.summary_path, {
+            "complete": True,
+            "steps": step,
+            "config_digest": config_digest(self.cfg),
+            "final": {k: final.get(k) for k in ("return_mean", "return_std", "success_rate")},
+            "evaluations": len(rows),
+            "episodes": self.episodes_seen,
+            "wall_time_s": round(self.wall_elapsed(), 2),
+            "method_diagnostics": self.method.diagnostics(),
+        })
+
+    # --- checkpoints ---
+    def checkpoint(self, step: int) -> None:
+        """Write the checkpoint of ``step``; a full disk or a read-only folder is a one-line RunWriteError."""
+        writer: CheckpointWriter | None = None
+        try:
+            writer = CheckpointWriter(self.run, self.log)
+            agent_lib.save_agent_state(self.agent, writer.file("agent.bin"), self.policy_keys)
+            if self.cfg.checkpoint.save_buffer and self.buffer is not None:
+                np.savez(writer.file("buffer.npz"), **self.buffer.state_arrays())
+            snaps = [e.snapshot() for e in self.vec.envs]
+            np.savez(writer.file("envs.npz"), **{f"actions_{i}": s["actions"] for i, s in enumerate(snaps)})
+            save_tree(self.method.state_dict(), writer.file("method"))
+            relay_state = None
+            if self.relay is not None:
+                blob, relay_state = self.relay.state()
+                writer.file("relay.bin").write_bytes(blob)
+            state = {
+                "version": CHECKPOINT_VERSION,
+                "step": step,
+                "config_digest": config_digest(self.cfg),
+                "agent_loop": agent_lib.loop_state(self.agent),
+                "episodes_seen": self.episodes_seen,
+                "last_eval_step": self.last_eval_step,
+                "wall_s": self.wall_elapsed(),
+                "buffer_rng": self.buffer.rng.bit_generator.state if self.buffer is not None else None,
+                "global_rng": global_rng_state(),
+                "envs": [{"rng": s["rng"], "seed": s["seed"]} for s in snaps],
+                "buffer_saved": self.cfg.checkpoint.save_buffer and self.buffer is not None,
+                "relay": relay_state,
+                "scorer": self.scorer.state_dict() if self.scorer is not None else None,
+                "eval_rows": len(self.run.read_eval()),  # what a resume checks eval.csv and updates.csv against
+                "update_rows": len(self.run.read_updates()),
+            }
+            writer.commit(json.loads(json.dumps(state, default=_json_num)))
+        except BaseException as err:
+            if writer is not None:
+                writer.abort()  # what it wrote, unless complete; the last intact checkpoint was not touched
+            if isinstance(err, OSError) and (failure := write_failure(self.run, err, step)) is not None:
+                raise failure from None
+            raise
+        self.last_ckpt_step = step
+
+    def restore(self, ckpt: Path, state: dict[str, Any]) -> None:
+        """Load a checkpoint written by `checkpoint` (verified by `select_checkpoint`) into this fresh session."""
+        if state.get("version") != CHECKPOINT_VERSION:
+            raise RunDirError(f"checkpoint {ckpt} has version {state.get('version')}, expected {CHECKPOINT_VERSION}; "
+                              "it was written by another harness version. Rerun with --force to start over.")
+        try:
+            agent_lib.load_agent_state(self.agent, ckpt / "agent.bin")
+            if self.buffer is not None:
+                if state["buffer_saved"]:
+                    with np.load(ckpt / "buffer.npz") as z:
+                        self.buffer.load_state_arrays(dict(z))
+                self.buffer.rng.bit_generator.state = state["buffer_rng"]
+            with np.load(ckpt / "envs.npz") as z:
+                actions = [z[f"actions_{i}"] for i in range(len(self.vec.envs))]
+            self.method.load_state_dict(load_tree(ckpt / "method"))
+            if self.relay is not None:
+                self.relay.load_state((ckpt / "relay.bin").read_bytes(), state["relay"], str(ckpt / "relay.bin"))
+            if self.scorer is not None and state.get("scorer"):  # absent in checkpoints from before issue 14
+                self.scorer.load_state_dict(state["scorer"])
+        except agent_lib.UnsafeCheckpointError as err:  # never loaded, and no advice to load it trustingly
+            raise RunDirError(f"{err}; it was not loaded. Restore the run directory from a trusted copy, or rerun "
+                              "with --force to start the run over.") from None
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
+            raise RunDirError(
+                f"checkpoint {ckpt} is unreadable or from another config ({type(err).__name__}: {err}). "
+                "Rerun with --force to start the run over."
+            ) from None
+        obs = np.stack([env.restore({"rng": e["rng"], "seed": e["seed"], "actions": a})
+                        for env, e, a in zip(self.vec.envs, state["envs"], actions, strict=True)])
+        if isinstance(self.env, VisualVecEnv):  # the restored instants' frames, encoded: the observations again
+            obs = self.env.observe(obs)
+        agent_lib.set_loop_state(self.agent, state["agent_loop"], int(state["step"]), obs)
+        set_global_rng_state(state["global_rng"])
+        self.policy_keys = agent_lib.policy_key_snapshot(self.agent)
+        self.episodes_seen = int(state["episodes_seen"])
+        self.last_eval_step = int(state["last_eval_step"])
+        self.last_ckpt_step = int(state["step"])
+        self.started_at_step = int(state["step"])
+        self.wall_before = float(state.get("wall_s", 0.0))
+
+    # --- run it ---
+    def learn(self) -> None:
+        total = int(self.cfg.steps or 0)
+        remaining = total - self.steps
+        if self.cfg.log.progress:
+            from tqdm import tqdm
+
+            # a log file (CI, nohup, a cluster job) gets a line every 30 s instead of a redraw every second
+            interval = 1.0 if sys.stderr.isatty() else 30.0
+            self._bar = tqdm(total=total, initial=self.steps, unit="step", dynamic_ncols=True, file=sys.stderr,
+                             desc=f"{self.task.key} {self.cfg.method} s{self.cfg.seed}", mininterval=interval,
+                             maxinterval=max(10.0, interval))
+        try:
+            if remaining > 0:
+                self.agent.learn(total_timesteps=remaining, callback=HarnessCallback(self),
+                                 reset_num_timesteps=self.steps == 0, log_interval=None)
+            else:
+                self.finish()
+        finally:
+            if self._bar is not None:
+                self._bar.close()
+            self.env.close()
+            self.eval_env.close()
+            if self.scorer is not None:
+                self.scorer.close()
+
+
+def _json_num(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
