@@ -110,7 +110,7 @@ def load_agent_state_bytes(model: Any, data: bytes, where: str = "agent state") 
 
     try:
         state = torch.load(io.BytesIO(data), weights_only=True)
-    except pickle.UnpicklingError:  # torch's text advises weights_only=False: never to be passed on for this file
+    except pickle.UnpicklingError:  # torch's text advises a trusting reload: never passed on for this file
         raise UnsafeCheckpointError(f"not a safe checkpoint (it would run code to load): {where}") from None
     except (RuntimeError, EOFError) as err:
         first = str(err).strip().split(". ")[0].splitlines()[0][:160] if str(err).strip() else type(err).__name__
