@@ -1,4 +1,4 @@
-"""HumanoidBench physics (issue 12): passive and random-policy returns, and env speed, for both H1 models.
+"""HumanoidBench physics: passive and random-policy returns, and env speed, for both H1 models.
 
 For ``h1_model`` in (humanoidbench, menagerie) and each of the nine Table 1 tasks:
 - passive returns: mean episode return over ``--passive-seeds`` seeded resets with the zero action (ctrl = the

@@ -6,7 +6,7 @@
     python benchmarks/mvr_costs.py fit                                     # s/epoch of a fit at |D| = 50..5000
 
 The synthetic backbone scores segments from states, so the run comparison excludes the VLM's own cost
-(rendering + ViCLIP encoding; see the backbone benchmark for clips/s), as the issue asks.
+(rendering + ViCLIP encoding; see the backbone benchmark for clips/s): it measures what MVR adds.
 """
 
 from __future__ import annotations

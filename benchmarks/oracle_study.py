@@ -1,4 +1,4 @@
-"""The oracle study (issue 16): does a VLM signal that knows the task make sparse-reward learning work, and a
+"""The oracle study: does a VLM signal that knows the task make sparse-reward learning work, and a
 null VLM not?
 
 Runs grid ``oracle`` (`experiments.grids`): TQC-Sparse, MVR-Sparse with the synthetic oracle (CW10's success
@@ -48,7 +48,7 @@ def report_argv(out: str, report_dir: str) -> list[str]:
             "--format", "latex"]
 
 
-def _rows(path: Path) -> list[dict[str, float]]:
+def read_rows(path: Path) -> list[dict[str, float]]:
     if not path.is_file():
         return []
     with path.open() as fh:
@@ -69,7 +69,7 @@ def diagnostics(out: str) -> str:
     for (task, arm), runs in sorted(groups.items()):
         final, every, ret, wall, cr, cf, cp, dref, first, last = [], [], [], [], [], [], [], [], [], []
         for run in runs:
-            ev = _rows(run / "eval.csv")
+            ev = read_rows(run / "eval.csv")
             if ev:
                 final.append(ev[-1].get("success_rate", float("nan")))
                 every.append(float(np.mean([r.get("success_rate", float("nan")) for r in ev])))
@@ -77,7 +77,7 @@ def diagnostics(out: str) -> str:
             summ = run / "summary.json"
             if summ.is_file():
                 wall.append(json.loads(summ.read_text()).get("wall_time_s", float("nan")) / 60)
-            up = _rows(run / "updates.csv")
+            up = read_rows(run / "updates.csv")
             if up:
                 cr += [r["corr_f_return"] for r in up if "corr_f_return" in r]
                 cf += [r["corr_f_success"] for r in up if "corr_f_success" in r]

@@ -3,10 +3,10 @@
 Two envs, random actions, episodes cut to ``--steps`` steps (so each env auto-resets), every step of every
 episode from one view at the paper's 224 x 224. Three renders of each recorded state:
 - ``live``: the env at that instant (a copy of its data, kinematics on a copy of its model made after the reset);
-- ``scene``: the harness now: the recorded state drawn in the episode's recorded scene on a renderer's own
+- ``scene``: the harness's render: the recorded state drawn in the episode's recorded scene on a renderer's own
   model copy (`core.rendering.capture_scene`);
-- ``before``: what every scorer did before episodes carried scenes: env 0's live model as it is when the
-  episode is scored (DummyVecEnv has already auto-reset it; other envs' episodes drawn on env 0's model).
+- ``before``: a render without the episode's scene: env 0's live model as it is when the episode is scored
+  (DummyVecEnv has already auto-reset it; other envs' episodes drawn on env 0's model).
 Prints, per task, the episodes whose frames all match live (max |diff| <= 2) and the worst max |diff|.
 
     .venv/bin/python benchmarks/scene_fidelity.py [--suite cw10] [--tasks a,b] [--steps 20] [--view az090]
@@ -38,7 +38,7 @@ TOL = 2
 
 
 def measure(task: object, steps: int, view: str, n_steps: int) -> dict[str, object]:
-    """Episodes matching live and the worst difference, for the harness's renders and the old ones."""
+    """Episodes matching live and the worst difference, for the harness's renders and the scene-less ones."""
     envs = [TrackedEnv(TimeLimit(task.make_env(r), steps), record_physics=True, handles=task.handles)
             for r in (0, 1)]
     vec = DummyVecEnv([lambda e=e: e for e in envs])

@@ -1,4 +1,4 @@
-"""Sweep example (issue 7): a small real sweep on this machine, then its report in ``reports/examples/``.
+"""Sweep example: a small real sweep on this machine, then its report in ``reports/examples/``.
 
 Task-only TQC and MVR with the synthetic backbone (a test instrument, not a VLM: its scores come from the
 task's progress function) on CW10 window-close and faucet-close, seeds 0 and 1, a reduced budget and reduced

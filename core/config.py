@@ -235,7 +235,7 @@ JSON_KINDS = {list: "an array", type(None): "null", str: "a string", bool: "a bo
               float: "a number"}
 
 
-def read_table(path: str | Path, what: str = "config file") -> dict[str, Any]:
+def read_config_file(path: str | Path, what: str = "config file") -> dict[str, Any]:
     """The top-level table of a TOML or JSON file (``.json``: JSON, ``.toml``: TOML); every problem with the file
     (missing, a directory, another suffix, unreadable, not text, not parseable, not a table) is one ConfigError
     naming ``what`` and the file."""
@@ -269,7 +269,7 @@ def read_table(path: str | Path, what: str = "config file") -> dict[str, Any]:
 
 def load_config_file(path: str | Path) -> dict[str, Any]:
     """Read a TOML or JSON config file (nested tables or dotted keys) into dotted overrides."""
-    return flatten(read_table(path, "config file"))
+    return flatten(read_config_file(path, "config file"))
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:

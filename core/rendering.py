@@ -38,7 +38,7 @@ SCENE_FIELDS = (
 )
 """Every model field that changes a picture and that a task's reset may write (MetaWorld writes ``body_pos`` and
 ``site_pos``). Generic on purpose: no suite declares anything, a new suite is covered, and the whole set is
-~1-2k numbers an episode (a few % of its physics states). `tests/test_scene.py` checks, for every shipped task,
+~1-2k numbers an episode (a few % of its physics states). `tests/runtime/test_scene.py` checks, for every shipped task,
 that resets write no model field outside this set. Body masses and inertial frames move ``subtree_com``, which
 tracking cameras look at."""
 

@@ -25,7 +25,8 @@ SUMMARY_FILE = "summary.json"
 EVAL_COLUMNS = ("step", "return_mean", "return_std", "success_rate", "episodes")
 """The first columns of `EVAL_FILE`, in this order; the method's own statistics follow."""
 META_SCHEMA = 2
-"""Version of meta.json's layout: 2 added the ``task`` and ``method`` entries reports read (issue 11)."""
+"""Version of meta.json's layout: 2 holds the ``task`` and ``method`` entries reports read; a schema-1 file lacks
+them (``python -m harness.migrate`` adds them)."""
 META_TASK_KEYS = ("suite", "name", "metric", "max_return", "success_bar")
 """The ``task`` entry keys every report needs."""
 META_METHOD_KEYS = ("name", "title", "order", "column")

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 __all__ = ["ABLATION_TASKS", "CW10_SEEDS", "GRIDS", "HUMANOID_SEEDS", "HUMANOID_TABLE1_TASKS", "MAIN_METHODS",
-           "ORACLE_TASKS", "PAPER_GRID", "PIXEL_OBS", "SIMBA_AGENT", "Block", "Grid"]
+           "LADDER_TASKS", "ORACLE_TASKS", "PAPER_GRID", "PIXEL_OBS", "SIMBA_AGENT", "Block", "Grid"]
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,7 @@ SIMBA_AGENT = "simba-sac"
 the only difference between the two columns (``simba-tqc`` would change the learner as well)."""
 
 ORACLE_TASKS = ("window-close", "handle-press-side")
-"""CW10 tasks of the oracle study, two that sparse TQC does not learn in 10^5 steps (issue 16)."""
+"""CW10 tasks of the oracle study (grid ``oracle``): two that sparse TQC does not learn in 10^5 steps."""
 ORACLE_SEEDS = (0, 1, 2)
 ORACLE_VLM = (("vlm.backbone", "synthetic"), ("vlm.synthetic_bias", "az000=0.3"), ("vlm.synthetic_noise", 0.05))
 """The oracle study's VLM: the synthetic instrument, a 0.3 score bias on one view (az000), noise 0.05."""
@@ -90,6 +90,32 @@ def _oracle(method: str, variant: str, axes: tuple[tuple[str, tuple[Any, ...]], 
     sets = ORACLE_VLM if method != "task-only" else ()
     return Block(suites=("cw10",), tasks=ORACLE_TASKS, methods=(method,), variants=(variant,), axes=axes,
                  seeds=ORACLE_SEEDS, sets=sets)
+
+
+LADDER_TASKS = {"window-close": (0, 1, 2, 3, 4), "handle-press-side": (0, 1, 2)}
+"""CW10 tasks of the oracle ladder (grid ``oracle-ladder``) with their seeds: window-close (5 seeds) and
+handle-press-side, the other CW10 task on which dense TQC learns at the ladder's reduced settings (a pilot of arm A
+on faucet-close, push and peg-unplug-side found none of them learning in 10^5 steps; benchmarks/RESULTS.md)."""
+LADDER_WEIGHTS = (0.1, 1.0)
+"""Weights of arm C (oracle progress straight into the reward): MVR's default w and w = 1."""
+
+
+def _rung(task: str, seeds: tuple[int, ...], method: str, variant: str | None,
+          axes: tuple[tuple[str, tuple[Any, ...]], ...] = (), sets: tuple[tuple[str, Any], ...] = ()) -> Block:
+    return Block(suites=("cw10",), tasks=(task,), methods=(method,), variants=(variant,), axes=axes, seeds=seeds,
+                 sets=sets)
+
+
+def _ladder() -> tuple[Block, ...]:
+    """Arms A-F of the oracle ladder per task (F, MVR-Dense with the oracle, on 3 seeds everywhere)."""
+    blocks: list[Block] = []
+    for task, seeds in LADDER_TASKS.items():
+        blocks += [_rung(task, seeds, "task-only", None), _rung(task, seeds, "task-only", "sparse"),  # A, B
+                   _rung(task, seeds, "oracle", "sparse", axes=(("oracle.weight", LADDER_WEIGHTS),)),  # C
+                   _rung(task, seeds, "mvr", "sparse", sets=ORACLE_VLM,                                 # D, E
+                         axes=(("vlm.synthetic_progress", ("task", "null")),)),
+                   _rung(task, seeds[:3], "mvr", None, sets=ORACLE_VLM)]                                # F
+    return tuple(blocks)
 
 
 PIXEL_OBS = "r3m-50:corner2"
@@ -148,7 +174,11 @@ GRIDS: dict[str, Grid] = {g.name: g for g in (
          (_oracle("task-only", "sparse"),
           _oracle("mvr", "sparse", axes=(("vlm.synthetic_progress", ("task", "null")),)),
           _oracle("mvr", "no-reg-sparse")),
-         "no paper table: the harness's end-to-end check (issue 16; benchmarks/oracle_study.py)", in_paper=False),
+         "no paper table: the harness's end-to-end check (benchmarks/oracle_study.py)", in_paper=False),
+    Grid("oracle-ladder", "Where a known-good signal is lost: TQC-Dense (A), TQC-Sparse (B), sparse + w*progress "
+         "straight from the oracle at w=0.1 and 1 (C), MVR-Sparse with the oracle (D) and the null VLM (E), MVR-Dense "
+         "with the oracle (F); window-close (5 seeds; F 3) and handle-press-side (3 seeds)", _ladder(),
+         "no paper table: the harness's end-to-end check (benchmarks/oracle_ladder.py)", in_paper=False),
 )}
 """The paper's studies by name. ``--grid paper`` is their union (shared runs, e.g. MVR's, run once)."""
 PAPER_GRID = "paper"

@@ -13,10 +13,11 @@ from typing import Any, NoReturn
 from core.assets import AssetError
 from core.config import ConfigError, parse_set_args, to_dict, writable_dir
 from core.registry import UnknownNameError
+from harness.files_cli import one_line
 from runtime.config import AGENT_NAMES, all_keys, resolve_config
 from runtime.runs import RunDirError
 from vlm.backbones.checkpoint import WeightsFileError
-from vlm.backbones.weights import MissingWeightsError, one_line
+from vlm.backbones.weights import MissingWeightsError
 
 LIST_KINDS = ("suites", "tasks", "methods", "variants", "agents", "backbones", "encoders")
 
@@ -157,18 +158,12 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _add_optional_commands(sub: Any) -> None:
-    """Commands whose modules may not be present in every install (weights, sweep, report); and assets."""
-    from harness.assets_cli import add_assets_cli
+    """The file commands (assets, weights) and doctor."""
     from harness.doctor import add_doctor_cli
+    from harness.files_cli import add_file_commands
 
-    add_assets_cli(sub)
+    add_file_commands(sub)
     add_doctor_cli(sub)
-    try:
-        from vlm.backbones import weights as weights_mod
-    except ImportError:
-        return
-    if hasattr(weights_mod, "add_weights_cli"):
-        weights_mod.add_weights_cli(sub)
 
 
 RUN_FLAG_KEYS = (("method", "method"), ("variant", "variant"), ("suite", "suite"), ("task", "task"), ("seed", "seed"),

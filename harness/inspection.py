@@ -178,6 +178,7 @@ def reference_strips(trained: TrainedRun, refs: Sequence[ReferenceSequence], ren
         return []
     flat = np.concatenate([r.states for r in refs])
     lo, hi = flat.min(0), flat.max(0)
+    align = trained.method.filming.frame_align if trained.method.filming is not None else "start"
     strips = []
     for r in refs:
         frames, shows = None, ""
@@ -185,7 +186,7 @@ def reference_strips(trained: TrainedRun, refs: Sequence[ReferenceSequence], ren
         if r.episode_index >= 0 and path.is_file():
             rec = read_recording(path)
             n = min(STRIP_FRAMES, len(r.states))
-            steps = frame_indices(r.start, len(r.states), n, trained.method.frame_align)  # type: ignore[arg-type]
+            steps = frame_indices(r.start, len(r.states), n, align)  # type: ignore[arg-type]
             v = view if view in rec.frame_steps else (rec.views[0] if rec.views else "")
             have = rec.frame_steps.get(v, np.zeros(0, np.int64))
             inside = [i for i, s in enumerate(have) if r.start <= s < r.start + len(r.states)]

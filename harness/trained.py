@@ -130,7 +130,7 @@ def load_trained(path: Path, checkpoint: str | None = None, *, record_physics: b
         raise RunDirError(f"{run.config_path} does not load as a run config: {err}") from None
     task = task_registry.get_task(cfg.suite, cfg.task).configured(cfg.env)
     method = build_method(cfg, task)
-    if require_backbone and method.backbone is None:
+    if require_backbone and method.filming is None:
         raise RunDirError(f"{path}: method {cfg.method!r} has no backbone, so there is no VLM signal to analyze")
     ckpt, state = find_checkpoint(run, config_digest(cfg), checkpoint, log)
     record = method.needs_physics if record_physics is None else record_physics
@@ -142,10 +142,8 @@ def load_trained(path: Path, checkpoint: str | None = None, *, record_physics: b
     model = copy.copy(task.handles(tracked)[0])  # before any reset: the compiled scene (MjModel copies are deep)
     scorer = None
     try:
-        if method.backbone is not None:
-            scorer = VideoScorer(cfg, task, method.backbone, model, length=method.segment_length,
-                                 stride=method.segment_stride, options=method.backbone_options,
-                                 align=method.frame_align)
+        if method.filming is not None:
+            scorer = VideoScorer.filming(cfg, task, method.filming, model)
         method.setup(scorer.backbone.encode_text if scorer is not None else None)
         # the policy's networks do not depend on the buffer or the number of envs: a tiny buffer, one env
         agent_cfg = replace(cfg.agent, buffer_size=min(cfg.agent.buffer_size, max(cfg.agent.batch_size, 16)))

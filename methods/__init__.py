@@ -22,6 +22,7 @@ from methods.base import (
 )
 from methods.furl import Furl, FurlConfig
 from methods.mvr import MVR, MVR_VARIANTS, MvrConfig
+from methods.oracle import ORACLE_VARIANTS, OracleConfig, OracleProgress
 from methods.roboclip import ROBOCLIP_VARIANTS, RoboClip, RoboclipConfig, roboclip_agent
 from methods.task_only import TaskOnly
 from methods.vlm_rm import VLM_RM_VARIANTS, VlmRm, VlmRmConfig
@@ -43,6 +44,9 @@ METHODS.register("roboclip", RoboClip, config=RoboclipConfig, title="RoboCLIP", 
 METHODS.register("furl", Furl, config=FurlConfig, title="FuRL",
                  description="FuRL: projection heads aligned online, (success-1) + rho*r_vlm per sampled batch, "
                              "relay RL")
+METHODS.register("oracle", OracleProgress, config=OracleConfig, title="Oracle", variants=ORACLE_VARIANTS,
+                 description="diagnostic: r = r_task + w*progress(s), the task's ground-truth progress (CW10), "
+                             "no VLM")
 
 
 __all__ = ["METHODS", "AgentSpec", "BatchReward", "Episode", "MethodInfo", "ReferenceSequence", "RelaySpec",

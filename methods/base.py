@@ -1,8 +1,9 @@
 """The RewardMethod interface, the data a method receives, and what a method registers with.
 
-This is the only interface the runtime calls: `RewardMethod` (rewards, episodes, segments, updates, state),
-`Episode`/`Segment`/`UpdateReport` (what flows between them), the narrow hooks whose plumbing the
-runtime owns (`BatchReward`, `RelaySpec`, `AgentSpec`) and `MethodInfo` (a method's registration).
+This is the only interface the runtime calls: `RewardMethod` (rewards, episodes, segments, updates, state) with
+its declarations as data (`Filming`: what it films; `RewardShape`: how its rewards reach the agent),
+`Episode`/`Segment`/`UpdateReport` (what flows between them), the hooks whose plumbing the runtime owns
+(`BatchReward`, `RelaySpec`, `AgentSpec`) and `MethodInfo` (a method's registration).
 Methods never import the runtime; they read the run's config through the attributes named in `RunView`.
 """
 
@@ -172,36 +173,60 @@ def check_frame_align(section: Any) -> None:
                           f"got {section.frame_align!r}")
 
 
-class RewardMethod(ABC):
-    """A reward method: r = r_task + weight * reward(states); learns from episodes and rendered segments."""
+@dataclass(frozen=True)
+class Filming:
+    """What a method films, declared once: the runtime builds one `VideoScorer` from it and records physics."""
 
-    name: str = ""
-    weight: float = 0.0
-    """w in r = r_task + w * r_VLM."""
-    shapes_reward: bool = False
-    """False lets the harness skip the per-step call entirely (task-only)."""
-    task_reward_scale: float = 1.0
-    """Multiplier of r_task in the stored reward (0 for VLM-only ablations)."""
-    backbone: str | None = None
-    """Backbone name the harness builds a `VideoScorer` for (None: the method renders nothing)."""
-    backbone_options: dict[str, Any] = {}
-    """Extra options for that backbone's factory (RoboCLIP original: S3D's raw dot product)."""
+    backbone: str
+    """Backbone name the scorer is built for (``vlm.backbone`` overrides it in the method's own choice)."""
+    views: tuple[str, ...]
+    """Every view the method films from (`RewardMethod.wants_render` picks among them per episode)."""
     segment_length: int = 64
     """Steps per scored clip (64: the paper's T_video; 1: single frames; 0: one clip per whole episode)."""
     segment_stride: int = 64
     """Steps between clip starts (0: the clip length)."""
     frame_align: str = "start"
-    """Which step of each frame bin a clip shows (`FRAME_ALIGNS`); from the method's ``frame_align`` key."""
+    """Which step of each frame bin a clip shows (`FRAME_ALIGNS`)."""
+    options: dict[str, Any] = field(default_factory=dict)
+    """Extra options for the backbone's factory (RoboCLIP original: S3D's raw dot product)."""
+
+
+@dataclass(frozen=True)
+class RewardShape:
+    """How a method's rewards reach the agent, declared once (eq. 8 and the comparison methods' forms).
+
+    Stored reward: ``task_reward_scale * r_task + weight * reward(s_t)`` (the second term when ``per_step``),
+    plus `RewardMethod.episode_bonus` on an episode's final transition when ``episode_bonus``; with
+    ``sample_time`` the agent learns from `RewardMethod.batch_reward` of each sampled batch instead.
+    """
+
+    weight: float = 0.0
+    """w on the per-step r_VLM."""
+    per_step: bool = False
+    """Whether ``reward(s_t)`` enters every stored transition (False: never called while training)."""
+    task_reward_scale: float = 1.0
+    """Multiplier of r_task in the stored reward (0 for VLM-only ablations); always applied."""
     sparse_task_reward: bool = False
-    """Train on the sparse task reward ``success - 1`` instead of r_task (variants ``sparse`` and ``*-sparse``)."""
-    batch_reward: BatchReward | None = None
-    """When set, replaces the stored reward of every batch the agent samples (FuRL); None for most methods."""
+    """The env's reward is the success flag (0/1) instead of r_task (tasks with a success flag only)."""
+    episode_bonus: bool = False
+    """Whether `RewardMethod.episode_bonus` is added to each episode's final transition (RoboCLIP)."""
+    sample_time: bool = False
+    """Whether `RewardMethod.batch_reward` replaces the stored reward of every sampled batch (FuRL)."""
+
+
+class RewardMethod(ABC):
+    """A reward method: declares what it films (`filming`) and how it shapes (`shape`); learns from episodes."""
+
+    name: str = ""
+    shape: RewardShape = RewardShape()
+    """How its rewards reach the agent (a subclass sets it, as a class attribute or in ``__init__``)."""
+    filming: Filming | None = None
+    """What it films; None: it renders nothing (no backbone is built, no physics states are recorded)."""
 
     def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         self.cfg, self.task = cfg, task
         self.config: Any = cfg.method_config
         """The method's own config section (``cfg.mvr`` for MVR; None for a method without one)."""
-        self.sparse_task_reward = cfg.variant == "sparse" or str(cfg.variant or "").endswith("-sparse")
 
     @abstractmethod
     def reward(self, states: np.ndarray) -> np.ndarray:
@@ -229,16 +254,21 @@ class RewardMethod(ABC):
         return None
 
     def episode_bonus(self, episode: Episode) -> float:
-        """A reward added to the episode's final transition before it is stored (RoboCLIP); 0 for most methods.
+        """The reward added to the episode's final transition before it is stored (``shape.episode_bonus``).
 
         Called after `on_episode` and `on_segments` of the same episode.
         """
         return 0.0
 
+    def batch_reward(self, obs: np.ndarray, next_obs: np.ndarray, r_task: np.ndarray,
+                     success: np.ndarray) -> np.ndarray:
+        """The reward of a sampled batch (``shape.sample_time``; a `BatchReward`), float32[B]."""
+        raise NotImplementedError(f"method {self.name!r} declares no sample-time reward (shape.sample_time)")
+
     @property
     def needs_physics(self) -> bool:
-        """Whether episodes must carry recorded physics states (methods that render)."""
-        return self.backbone is not None
+        """Whether episodes must carry recorded physics states (methods that film)."""
+        return self.filming is not None
 
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to resume: arrays, numbers and nested dicts (saved with numpy/JSON)."""
@@ -253,8 +283,8 @@ class RewardMethod(ABC):
 
     # --- analysis hooks (``harness analyze`` / ``inspect``): read-only views of what the method has learned ---
     def camera_views(self) -> list[str]:
-        """Every view this method films from (`wants_render` picks among them per episode); [] without a backbone."""
-        return []
+        """Every view this method films from (``filming.views``); [] when it films nothing."""
+        return [] if self.filming is None else list(self.filming.views)
 
     def state_signals(self, states: np.ndarray) -> list[StateSignal]:
         """Named per-state quantities it learns besides `reward` for states float32[B, obs_dim]; [] by default."""

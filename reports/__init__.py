@@ -6,6 +6,7 @@ run directories only: task facts and method titles come from each run's ``meta.j
 """
 
 from reports.catalog import Catalog
+from reports.checks import ReportCheckError, check_runs
 from reports.load import (
     MetaError,
     RunRecord,
@@ -24,7 +25,7 @@ from reports.references import (
     reference_ids,
     reference_table,
 )
-from reports.report import FORMATS, ReportCheckError, ReportResult, SuiteReport, build_report, check_runs
+from reports.report import FORMATS, ReportResult, build_report
 from reports.stats import (
     Interval,
     aggregate_intervals,
@@ -36,6 +37,7 @@ from reports.stats import (
     rank_rows,
     stratified_bootstrap_ci,
 )
+from reports.suite import SuiteReport
 from reports.tables import Cell, Column, ResultTable, render, to_csv, to_latex, to_markdown
 
 __all__ = [

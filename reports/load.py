@@ -47,7 +47,7 @@ TaskInfoFn = Callable[[str, str], TaskInfo]
 """``task_info(suite, task) -> TaskInfo``: how tables learn task facts (``Catalog.info``)."""
 
 MIGRATE_HINT = "python -m harness.migrate"
-"""The command that adds the task and method entries to run directories written before meta schema 2."""
+"""The command that adds the task and method entries to run directories whose meta.json is schema 1."""
 
 
 class MetaError(ValueError):
@@ -277,7 +277,7 @@ def run_score(run: RunRecord, at_step: int | None = None) -> Score | None:
     return None
 
 
-def metric_value(score: Score, info: TaskInfo) -> float:
+def task_score(score: Score, info: TaskInfo) -> float:
     """The task's headline value of a score: return for return tasks, success rate for success tasks."""
     return score.return_mean if info["metric"] == "return" else score.success_rate
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from reports.stats import Ties, average_ranks, rank_rows
+from reports.tabular import SimpleTable, latex_float, latex_tabular, markdown_table, md_escape, tex_escape
 
 CHECK_MD = "✓"
 CHECK_TEX = r"\cmark"
@@ -182,26 +183,22 @@ def _md_cell(cell: Cell | None) -> str:
     return text
 
 
-def _md_escape(text: str) -> str:
-    return text.replace("|", "\\|")
-
-
 def to_markdown(table: ResultTable) -> str:
     """The table as GitHub Markdown, with its notes (legend, references, caveats) below."""
-    header = ["Task"] + [_md_escape(c.title) for c in table.columns]
+    header = ["Task"] + [md_escape(c.title) for c in table.columns]
     if table.show_bar_column:
         header.append("Success / Max Return")
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + [":---:"] * (len(header) - 1)) + "|"]
+    rows = []
     for task in table.tasks:
         row = [table.task_title(task)] + [_md_cell(table.cells.get((task, c.key))) for c in table.columns]
         if table.show_bar_column:
             row.append(_bar_text(table, task))
-        lines.append("| " + " | ".join(row) + " |")
+        rows.append(row)
     for title, cells in table.summary_rows:
         row = [title] + [_md_cell(cells.get(c.key)) for c in table.columns]
         if table.show_bar_column:
             row.append("—")
-        lines.append("| " + " | ".join(row) + " |")
+        rows.append(row)
     if table.show_rank and table.ranks:
         best = best_ranks(table)
         row = ["Average rank"]
@@ -210,24 +207,11 @@ def to_markdown(table: ResultTable) -> str:
             row.append("—" if r is None else (f"**{r:.2f}**" if c.key in best else f"{r:.2f}"))
         if table.show_bar_column:
             row.append("—")
-        lines.append("| " + " | ".join(row) + " |")
-    out = "\n".join(lines)
-    if table.notes:
-        out += "\n\n" + "\n".join(f"- {n}" for n in table.notes)
-    return out + "\n"
+        rows.append(row)
+    return markdown_table(header, rows, table.notes)
 
 
 # ---------------------------------------------------------------- LaTeX
-
-_TEX_ESCAPES = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
-                "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
-                "°": r"$^\circ$", "†": r"$^\dagger$", "±": r"$\pm$", "—": r"\textemdash{}", "≥": r"$\geq$"}
-
-
-def tex_escape(text: str) -> str:
-    """Plain text made safe for LaTeX (underscores, ampersands, degrees, daggers ...)."""
-    return "".join(_TEX_ESCAPES.get(ch, ch) for ch in text)
-
 
 def _tex_cell(cell: Cell | None) -> str:
     if cell is None:
@@ -240,34 +224,38 @@ def _tex_cell(cell: Cell | None) -> str:
 
 
 def to_latex(table: ResultTable, caption: str | None = None, label: str | None = None) -> str:
-    """A booktabs tabular as in the paper (``\\mathbf`` best, ``~\\cmark``, rank row); with a caption, a table float."""
-    ncols = len(table.columns) + (1 if table.show_bar_column else 0)
+    """A booktabs tabular as in the paper (``\\mathbf`` best, ``~\\cmark``, rank row); with a caption, a table float.
+
+    Task groups (dynamic, static) are blocks between ``\\midrule`` lines, then the summary rows, then the rank row."""
     header = ["Task"] + [tex_escape(c.title) for c in table.columns]
     if table.show_bar_column:
         header.append("Success / Max Return")
-    lines = [f"\\begin{{tabular}}{{l{'c' * ncols}}}", r"\toprule", " & ".join(header) + r" \\", r"\midrule"]
     groups = [list(g) for g in (table.groups or []) if any(t in table.tasks for t in g)]
     grouped = {t for g in groups for t in g}
-    blocks = [[t for t in g if t in table.tasks] for g in groups]
+    tasks = [[t for t in g if t in table.tasks] for g in groups]
     rest = [t for t in table.tasks if t not in grouped]
     if rest:
-        blocks.append(rest)
-    for b, block in enumerate(blocks):
-        if b:
-            lines.append(r"\midrule")
+        tasks.append(rest)
+    blocks: list[list[list[str]]] = []
+    for block in tasks:
+        rows = []
         for task in block:
             row = [tex_escape(table.task_title(task))]
             row += [_tex_cell(table.cells.get((task, c.key))) for c in table.columns]
             if table.show_bar_column:
                 row.append(_bar_text(table, task))
-            lines.append(" & ".join(row) + r" \\")
+            rows.append(row)
+        blocks.append(rows)
+    if not blocks:
+        blocks.append([])  # no task rows: the summary and rank rows still follow a \midrule of their own
     if table.summary_rows:
-        lines.append(r"\midrule")
+        rows = []
         for title, cells in table.summary_rows:
             row = [tex_escape(title)] + [_tex_cell(cells.get(c.key)) for c in table.columns]
             if table.show_bar_column:
                 row.append(r"\textemdash")
-            lines.append(" & ".join(row) + r" \\")
+            rows.append(row)
+        blocks.append(rows)
     if table.show_rank and table.ranks:
         best = best_ranks(table)
         row = ["Average Rank"]
@@ -276,15 +264,12 @@ def to_latex(table: ResultTable, caption: str | None = None, label: str | None =
             row.append(r"\textemdash" if r is None else (f"\\textbf{{{r:.2f}}}" if c.key in best else f"{r:.2f}"))
         if table.show_bar_column:
             row.append(r"\textemdash")
-        lines.append(r"\midrule")
-        lines.append(" & ".join(row) + r" \\")
-    lines += [r"\bottomrule", r"\end{tabular}"]
-    body = "\n".join(lines)
+        blocks.append([row])
+    body = latex_tabular(header, *blocks)
     caption = table.caption if caption is None else caption
     label = table.label if label is None else label
     if caption:
-        body = "\n".join([r"\begin{table}[t]", r"\centering", f"\\caption{{{tex_escape(caption)}}}",
-                          *([f"\\label{{{label}}}"] if label else []), body, r"\end{table}"])
+        body = latex_float(body, tex_escape(caption), label)
     return LATEX_PREAMBLE + "\n" + body + "\n"
 
 
@@ -321,46 +306,6 @@ def to_csv(table: ResultTable) -> str:
         w.writerow(["average_rank", table.suite, "", k, c.title, c.source or "", c.method or "", c.variant or "",
                     repr(r), "", "", "", "", int(k in best_ranks(table)), "", ""])
     return buf.getvalue()
-
-
-# ---------------------------------------------------------------- small generic tables
-
-@dataclass
-class SimpleTable:
-    """A plain header + rows table (aggregates, normalised ablations) rendered like the result tables."""
-
-    name: str
-    header: list[str]
-    rows: list[list[str]]
-    notes: list[str] = field(default_factory=list)
-    caption: str = ""
-
-    def to_markdown(self) -> str:
-        lines = ["| " + " | ".join(_md_escape(h) for h in self.header) + " |",
-                 "|" + "|".join(["---"] + [":---:"] * (len(self.header) - 1)) + "|"]
-        lines += ["| " + " | ".join(_md_escape(x) for x in row) + " |" for row in self.rows]
-        out = "\n".join(lines)
-        if self.notes:
-            out += "\n\n" + "\n".join(f"- {n}" for n in self.notes)
-        return out + "\n"
-
-    def to_latex(self) -> str:
-        lines = [f"\\begin{{tabular}}{{l{'c' * (len(self.header) - 1)}}}", r"\toprule",
-                 " & ".join(tex_escape(h) for h in self.header) + r" \\", r"\midrule"]
-        lines += [" & ".join(tex_escape(x) for x in row) + r" \\" for row in self.rows]
-        lines += [r"\bottomrule", r"\end{tabular}"]
-        body = "\n".join(lines)
-        if self.caption:
-            body = "\n".join([r"\begin{table}[t]", r"\centering", f"\\caption{{{tex_escape(self.caption)}}}",
-                              body, r"\end{table}"])
-        return body + "\n"
-
-    def to_csv(self) -> str:
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(self.header)
-        w.writerows(self.rows)
-        return buf.getvalue()
 
 
 def render(table: ResultTable | SimpleTable, fmt: str) -> str:

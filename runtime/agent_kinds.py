@@ -3,7 +3,7 @@ everything that agent is: its algorithm, its networks, the classes of each backe
 constant, and its published settings with their sources.
 
 No agent library is imported here (the classes are named as ``module:Class`` and imported when built), so
-runtime/config.py derives the names, presets and checks of ``agent.*`` from this registry and runtime/agents/ builds
+runtime/config/ derives the names, presets and checks of ``agent.*`` from this registry and runtime/agents/ builds
 from it. A new agent is one ``AGENTS.register(...)``: ``harness list agents`` prints the registry.
 """
 

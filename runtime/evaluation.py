@@ -86,7 +86,8 @@ def evaluate(agent: Any, env: TrackedEnv | VisualEnv, episodes: int, initial: di
              deterministic: bool = True, method: Any = None, success_bar: float | None = None) -> dict[str, float]:
     """Run ``episodes`` episodes from the snapshot ``initial``; return the eval.csv row (without step).
 
-    With a shaping ``method``: ``r_vlm_mean`` (mean r_VLM per episode) and ``r_vlm_abs_last100_success`` (mean
+    With a ``method`` whose r_VLM enters every step (``shape.per_step``):
+    ``r_vlm_mean`` (mean r_VLM per episode) and ``r_vlm_abs_last100_success`` (mean
     |r_VLM| over the last `LAST_STEPS` steps of successful episodes; success as `Rollout.succeeded` with
     ``success_bar``), the quantity of the paper's automatic-shaping claim, tracked over training."""
     returns, successes, lengths, r_vlm, tail = [], [], [], [], []
@@ -94,7 +95,7 @@ def evaluate(agent: Any, env: TrackedEnv | VisualEnv, episodes: int, initial: di
         returns.append(ep.task_return)
         successes.append(ep.final_success)
         lengths.append(ep.length)
-        if method is not None and method.shapes_reward:
+        if method is not None and method.shape.per_step:
             r = method.reward(ep.observations)
             r_vlm.append(float(np.mean(r)))
             if ep.succeeded(success_bar):

@@ -44,11 +44,9 @@ CHECKPOINT_VERSION = 2  # 2: agent loop state in one entry, relay agent in relay
 
 
 def build_method(cfg: RunConfig, task: TaskSpec) -> RewardMethod:
-    """The run's reward method, from its registration."""
-    info = cfg.method_info
-    info.check_variant(cfg.variant)
+    """The run's reward method, from its registration (``cfg`` validated: its variant is one the method has)."""
     check_views(cfg, task)
-    return info.cls(cfg, task)
+    return cfg.method_info.cls(cfg, task)
 
 
 def make_env_fn(task: TaskSpec, seed: int, record_physics: bool, sparse: bool,
@@ -92,7 +90,7 @@ class HarnessCallback(BaseCallback):
                 if b:  # an end-of-episode reward (RoboCLIP) on the final transition, kept through relabels
                     bonus = np.zeros(len(infos), np.float32) if bonus is None else bonus
                     bonus[rank] = b
-        if r_vlm is not None or bonus is not None:
+        if r_vlm is not None or bonus is not None or s.shaping.scales_task_reward:
             r_task = np.array(rewards, np.float32)
             rewards[:] = s.shaping.online(r_task, r_vlm, bonus)  # the array the agent stores: shaped in place
             if s.buffer is not None:
@@ -116,9 +114,10 @@ class TrainingSession:
         self.visual = build_visual(cfg.obs, task, cfg.render.visual)
         self.state_dim = task.obs_dim if self.visual is not None else None
         self.shaping = Shaping(self.method, self.state_dim)
-        sparse = self.method.sparse_task_reward
+        sparse = self.method.shape.sparse_task_reward
         if sparse and task.metric != "success":
-            raise ValueError(f"variant 'sparse' needs a task with a success flag; {task.key} has none")
+            raise ValueError(f"variant {cfg.variant!r} trains on the sparse task reward and needs a task with a "
+                             f"success flag; {task.key} has none")
         record = self.method.needs_physics
         self.vec = DummyVecEnv(
             [make_env_fn(task, cfg.seed + rank, record, sparse, self.visual) for rank in range(cfg.env.n_envs)]
@@ -128,18 +127,16 @@ class TrainingSession:
         self.eval_env: TrackedEnv | VisualEnv = eval_env if self.visual is None else self.visual.single_env(eval_env)
         self.eval_initial = self.eval_env.snapshot()
         self.scorer: VideoScorer | None = None
-        if self.method.backbone is not None:  # built now, so missing weights fail before training starts
+        if self.method.filming is not None:  # built now, so missing weights fail before training starts
             model, _ = task.handles(self.vec.envs[0])
-            m = self.method
-            self.scorer = VideoScorer(cfg, task, m.backbone, model, length=m.segment_length, stride=m.segment_stride,
-                                      run_dir=run.path, record=cfg.render.record, options=m.backbone_options,
-                                      align=m.frame_align)
+            self.scorer = VideoScorer.filming(cfg, task, self.method.filming, model, run_dir=run.path,
+                                              record=cfg.render.record)
         self.agent = agent_lib.build_agent(cfg.agent, self.env, cfg.seed, cfg.steps or 0, cfg.env.n_envs,
                                            spec=agent_lib.agent_spec(cfg))
         # on-policy agents (PPO) keep no replay buffer: nothing to relabel or checkpoint between rollouts
         self.buffer: agent_lib.ShapedReplayBuffer | None = getattr(self.agent, "replay_buffer", None)
         self.method.setup(self.scorer.backbone.encode_text if self.scorer is not None else None)
-        if self.method.batch_reward is not None:
+        if self.method.shape.sample_time:
             if self.buffer is None:
                 raise ValueError(f"method {cfg.method!r} rewards sampled batches and needs an off-policy agent "
                                  "(any agent.name; not a method variant's PPO)")
@@ -181,7 +178,7 @@ class TrainingSession:
             segments = self.scorer.score_episode(ep, views)
             if segments:
                 self.method.on_segments(ep, segments)
-        return float(self.method.episode_bonus(ep))
+        return float(self.method.episode_bonus(ep)) if self.method.shape.episode_bonus else 0.0
 
     def at_rollout_boundary(self) -> None:
         step = self.steps
@@ -307,7 +304,7 @@ class TrainingSession:
             self.method.load_state_dict(load_tree(ckpt / "method"))
             if self.relay is not None:
                 self.relay.load_state((ckpt / "relay.bin").read_bytes(), state["relay"], str(ckpt / "relay.bin"))
-            if self.scorer is not None and state.get("scorer"):  # absent in checkpoints from before issue 14
+            if self.scorer is not None and state.get("scorer"):  # a checkpoint may hold no scorer state
                 self.scorer.load_state_dict(state["scorer"])
         except agent_lib.UnsafeCheckpointError as err:  # never loaded, and no advice to load it trustingly
             raise RunDirError(f"{err}; it was not loaded. Restore the run directory from a trusted copy, or rerun "

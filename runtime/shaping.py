@@ -28,7 +28,7 @@ def shaped_reward(r_task: np.ndarray, r_vlm: np.ndarray | float, weight: float, 
 
 
 class Shaping:
-    """Eq. (8) with a method's weight, task-reward scale and r^VLM: the online rewards and the relabel rewards.
+    """Eq. (8) with the method's declared `RewardShape` and its r^VLM: the online rewards and the relabel rewards.
 
     ``state_dim``: the width of the state part of an observation when observations carry more (a visual
     embedding appended, `runtime.observations`); every batch the method scores is cut to it, so reward models
@@ -53,39 +53,47 @@ class Shaping:
         return on_states
 
     @property
+    def shape(self) -> Any:
+        """The method's declared `RewardShape`."""
+        return self.method.shape
+
+    @property
     def uses_r_vlm(self) -> bool:
-        """Whether the method's r^VLM (or a task-reward scale) enters the stored reward (False: task-only)."""
-        return bool(self.method.shapes_reward)
+        """Whether r^VLM(s_t) enters every stored reward (``shape.per_step``)."""
+        return bool(self.shape.per_step)
+
+    @property
+    def scales_task_reward(self) -> bool:
+        """Whether r_task enters the stored reward scaled (so every step is rewritten, with or without r^VLM)."""
+        return float(self.shape.task_reward_scale) != 1.0
 
     def r_vlm(self, obs: np.ndarray) -> np.ndarray:
         """The method's r^VLM of a batch of observations (their state parts), float32[B]."""
         return np.asarray(self.method.reward(self.states(obs)), np.float32)
 
     def online(self, r_task: np.ndarray, r_vlm: np.ndarray | None, bonus: np.ndarray | None) -> np.ndarray:
-        """The rewards of one vector-env step (``r_vlm`` None: the method does not shape, r^VLM = 0)."""
-        m = self.method
+        """The rewards of one vector-env step (``r_vlm`` None: the method has no per-step r^VLM)."""
+        sh = self.shape
         if r_vlm is None:
-            return shaped_reward(r_task, 0.0, 0.0, 1.0, bonus)
-        return shaped_reward(r_task, r_vlm, m.weight, m.task_reward_scale, bonus)
+            return shaped_reward(r_task, 0.0, 0.0, sh.task_reward_scale, bonus)
+        return shaped_reward(r_task, r_vlm, sh.weight, sh.task_reward_scale, bonus)
 
     def relabel_reward(self, obs: np.ndarray, r_task: np.ndarray, bonus: np.ndarray) -> np.ndarray:
         """The reward of stored transitions under the method's current r^VLM (what a relabel writes)."""
-        m = self.method
-        return shaped_reward(r_task, self.r_vlm(obs), m.weight, m.task_reward_scale, bonus)
+        sh = self.shape
+        r_vlm = self.r_vlm(obs) if sh.per_step else 0.0
+        return shaped_reward(r_task, r_vlm, sh.weight, sh.task_reward_scale, bonus)
 
     def per_transition(self, states: np.ndarray, next_states: np.ndarray, r_task: np.ndarray,
                        successes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(r^VLM(s_t), the reward the agent learns from) of an episode's transitions, under the current method.
 
-        The learned reward is the method's batch reward where it has one (FuRL: computed at sampling), else
-        eq. (8) as stored (r_task for methods that do not shape); end-of-episode bonuses are left out (RoboCLIP's
-        comes from filming the episode during training)."""
-        m = self.method
+        The learned reward is the method's sample-time reward where it declares one (FuRL), else eq. (8) as
+        stored; end-of-episode bonuses are left out (RoboCLIP's comes from filming the episode during training)."""
+        sh = self.shape
         r_vlm = self.r_vlm(states)
-        if m.batch_reward is not None:
-            shaped = m.batch_reward(states, next_states, np.asarray(r_task, np.float32),
-                                    np.asarray(successes, np.float32))
+        if sh.sample_time:
+            shaped = self.method.batch_reward(states, next_states, np.asarray(r_task, np.float32),
+                                              np.asarray(successes, np.float32))
             return r_vlm, np.asarray(shaped, np.float32)
-        if not self.uses_r_vlm:
-            return r_vlm, np.asarray(r_task, np.float32)
-        return r_vlm, shaped_reward(r_task, r_vlm, m.weight, m.task_reward_scale)
+        return r_vlm, shaped_reward(r_task, r_vlm if sh.per_step else 0.0, sh.weight, sh.task_reward_scale)

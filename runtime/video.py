@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from core.rendering import SceneRenderer
-from methods.base import Episode, Segment
+from methods.base import Episode, Filming, Segment
 from runtime.config import RunConfig, parse_view_bias
 from runtime.segments import render_segments, segment_starts, segment_states
 from tasks.base import TaskSpec
@@ -46,6 +46,13 @@ class VideoScorer:
         self.frames_rendered = 0
         self.clips_encoded = 0
 
+    @classmethod
+    def filming(cls, cfg: RunConfig, task: TaskSpec, filming: Filming, model: Any, *, run_dir: Path | None = None,
+                record: bool = False) -> VideoScorer:
+        """The scorer of a method's declared `Filming` (its backbone, options, segment length, stride, alignment)."""
+        return cls(cfg, task, filming.backbone, model, length=filming.segment_length, stride=filming.segment_stride,
+                   run_dir=run_dir, record=record, options=dict(filming.options), align=filming.frame_align)
+
     @property
     def renderer(self) -> SceneRenderer:
         if self._renderer is None:
@@ -69,7 +76,7 @@ class VideoScorer:
             scored = {v: self.backbone.encode_states(states, v) for v in views}  # type: ignore[attr-defined]
         else:
             if ep.physics is None:
-                raise RuntimeError("this episode carries no physics states: the method must set needs_physics")
+                raise RuntimeError("this episode carries no physics states: the method must declare its filming")
             n_frames = max(1, int(self.backbone.frames_per_clip))
             frames = render_segments(self.renderer, ep.physics, views, scene=ep.scene, length=length,
                                      stride=stride, n_frames=n_frames, align=self.align)  # type: ignore[arg-type]

@@ -21,7 +21,8 @@ import pytest  # noqa: E402
 
 import core  # noqa: E402,F401  (selects MUJOCO_GL before anything imports mujoco)
 from core.config import in_range  # noqa: E402
-from methods.base import Episode, RewardMethod, Segment, UpdateReport  # noqa: E402
+from methods.base import Episode, RewardMethod, RewardShape, Segment, UpdateReport  # noqa: E402
+from tests.tiny_open_clip import open_clip  # noqa: E402,F401  (the tiny open_clip fixture, for every test)
 
 
 class Killed(Exception):
@@ -83,11 +84,10 @@ class ToyConfig:
 class Toy(RewardMethod):
     """r_VLM = gain * tanh(s_0): the gain grows by one at every update; a fixed bonus ends each episode."""
 
-    shapes_reward = True
-
     def __init__(self, cfg: Any, task: Any) -> None:
         super().__init__(cfg, task)
-        self.weight, self.task_reward_scale = self.config.weight, self.config.task_scale
+        self.shape = RewardShape(weight=self.config.weight, per_step=True, task_reward_scale=self.config.task_scale,
+                                 episode_bonus=True)
         self.gain = 2.0 if cfg.variant == "double" else 1.0
         self.next_update = self.config.update_every
         self.episodes = 0

@@ -138,3 +138,34 @@ def test_the_runtime_names_no_method():
             if METHOD_WORDS.search(line):
                 hits.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
     assert hits == []
+
+
+MAX_LINES = 400
+"""No source file outside the tests is longer: a file holds one concept."""
+SOURCE_FOLDERS = (*PACKAGES, "benchmarks", "scripts")
+
+
+def _lines(path: Path) -> int:
+    return len(path.read_text().splitlines())
+
+
+def test_no_source_file_is_over_the_line_limit():
+    long = {str(p.relative_to(ROOT)): _lines(p) for folder in SOURCE_FOLDERS for p in (ROOT / folder).rglob("*.py")
+            if _lines(p) > MAX_LINES}
+    assert long == {}
+
+
+def test_one_training_run_is_a_minority_of_the_code():
+    """The one-run package (runtime/) holds what a run needs, not the commands, sweeps, VLM models or reports."""
+    total = {folder: sum(_lines(p) for p in (ROOT / folder).rglob("*.py")) for folder in SOURCE_FOLDERS}
+    assert total["runtime"] / sum(total.values()) < 0.35, total
+
+
+def test_every_test_file_sits_in_the_folder_of_what_it_tests():
+    """tests/<package>/test_<module or concept>.py, so a module's tests are found by its package and name."""
+    tests = ROOT / "tests"
+    misplaced = [str(p.relative_to(ROOT)) for p in sorted(tests.rglob("test_*.py"))
+                 if p != tests / "test_architecture.py"
+                 and (p.parent.parent != tests or p.parent.name not in SOURCE_FOLDERS)]
+    assert misplaced == []
+    assert all((d / "__init__.py").is_file() for d in tests.iterdir() if d.is_dir() and d.name in SOURCE_FOLDERS)

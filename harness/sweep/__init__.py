@@ -7,8 +7,11 @@ complete yet, so a sweep can be killed and rerun at any time: the run directory 
 
 One concern per module, each importing only those above it in this list:
 
+``values``    the values a sweep is stated in: names, seeds, named grids, config values typed (`canonical`),
+              `SweepError`
+``specfile``  a TOML/JSON grid file (`load_spec`)
 ``spec``      the grid of a sweep (`SweepSpec`, `Filters`) from named grids (`experiments.GRIDS`, the
-              paper's studies as data), a TOML/JSON file (`load_spec`) or CLI flags (`spec_from_args`)
+              paper's studies as data), a grid file or CLI flags (`spec_from_args`)
 ``expand``    `expand`: blocks -> `PlannedRun` s with stable ids (`run_id`), labels and collision checks
 ``store``     the ``<out>/.sweep`` state (`StateStore`) and a run's state now (`observe`)
 ``workers``   one run inside a worker process or a Ray task (`execute_run`, `worker_env`)
@@ -30,19 +33,10 @@ from harness.sweep.command import (
     status_table,
 )
 from harness.sweep.expand import LABEL_ALIASES, PlannedRun, count_grid, expand, label_key, run_id
-from harness.sweep.spec import (
-    Filters,
-    SweepError,
-    SweepSpec,
-    canonical,
-    grid_names,
-    load_spec,
-    parse_seeds,
-    restrict,
-    spec_from_args,
-    split_values,
-)
+from harness.sweep.spec import Filters, SweepSpec, restrict, spec_from_args
+from harness.sweep.specfile import load_spec
 from harness.sweep.store import SWEEP_DIR, RunStatus, StateStore, observe
+from harness.sweep.values import SweepError, canonical, grid_names, parse_seeds, split_values
 from harness.sweep.workers import execute_run, worker_env
 
 __all__ = [

@@ -22,8 +22,8 @@ from typing import Any
 
 from core.config import to_dict
 from harness.sweep.expand import PlannedRun
-from harness.sweep.spec import SweepError
-from harness.sweep.store import StateStore, fmt_wall, metric_value, this_host
+from harness.sweep.store import StateStore, final_metric, fmt_wall, this_host
+from harness.sweep.values import SweepError
 from harness.sweep.workers import local_child, ray_task, worker_env
 
 BACKENDS = ("local", "ray")
@@ -68,7 +68,7 @@ def _payload(run: PlannedRun, store: StateStore, attempt: int, cores: Sequence[i
 
 
 def _done_detail(run: PlannedRun, st: dict[str, Any]) -> str:
-    value = metric_value(st.get("final"), run.metric)
+    value = final_metric(st.get("final"), run.metric)
     name = "success" if run.metric == "success" else "return"
     parts = [f"steps={st.get('steps')}"]
     if value is not None:

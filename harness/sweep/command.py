@@ -23,8 +23,9 @@ from core.config import ConfigError
 from experiments import GRIDS, PAPER_GRID
 from harness.sweep.backends import BACKENDS, Outcome, Progress, run_local, run_ray
 from harness.sweep.expand import PlannedRun, count_grid, expand
-from harness.sweep.spec import DEFAULT_METHOD, SweepError, SweepSpec, spec_from_args
+from harness.sweep.spec import SweepSpec, spec_from_args
 from harness.sweep.store import StateStore, fmt_wall, observe
+from harness.sweep.values import DEFAULT_METHOD, SweepError
 from runtime.config import RunConfig, from_dict
 from runtime.runs import RunDirError, column_name, read_json
 
@@ -126,7 +127,7 @@ def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("grid (axis flags take comma lists; with --grid/--spec they filter it, --seeds replaces)")
     g.add_argument("--grid", default=None, help=f"named grid(s), comma-separated: {', '.join(GRIDS)}, or "
                    f"{PAPER_GRID} (all); --list-grids shows their run counts")
-    g.add_argument("--spec", default=None, help="TOML or JSON grid file (see harness/sweep/spec.py load_spec)")
+    g.add_argument("--spec", default=None, help="TOML or JSON grid file (see harness/sweep/specfile.py load_spec)")
     g.add_argument("--suites", default=None, help="suites (default: those of --tasks, else cw10)")
     g.add_argument("--tasks", default=None, help="task names or suite/task (default: every task of the suites)")
     g.add_argument("--methods", default=None, help=f"reward methods (default {DEFAULT_METHOD})")

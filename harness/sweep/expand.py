@@ -39,7 +39,8 @@ from typing import Any
 
 from core.config import ConfigError, flatten, to_dict
 from experiments import GRIDS, Block
-from harness.sweep.spec import SweepError, SweepSpec, canonical_block, for_method, merged_overrides
+from harness.sweep.spec import SweepSpec, canonical_block, for_method, merged_overrides
+from harness.sweep.values import SweepError
 from runtime.config import RunConfig, resolve_config, section_owner
 from runtime.runs import LABEL_SEP, config_digest, run_dir
 

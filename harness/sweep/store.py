@@ -114,7 +114,9 @@ def _progress_steps(rd: RunDir) -> int | None:
     return None
 
 
-def metric_value(final: dict[str, Any] | None, metric: str) -> float | None:
+def final_metric(final: dict[str, Any] | None, metric: str) -> float | None:
+    """``metric``'s value in a run's final evaluation (``final`` of summary.json or the state file): the success
+    rate for ``success``, else the mean return; None when it is not there."""
     final = final or {}
     value = final.get("success_rate" if metric == "success" else "return_mean")
     return None if value is None else float(value)
@@ -131,7 +133,7 @@ def observe(run: PlannedRun, store: StateStore) -> RunStatus:
             if rd.is_complete():
                 summary = read_json(rd.summary_path)
                 return RunStatus("complete", int(summary.get("steps", 0)), total,
-                                 metric_value(summary.get("final"), run.metric), summary.get("wall_time_s"))
+                                 final_metric(summary.get("final"), run.metric), summary.get("wall_time_s"))
         except RunDirError as err:
             return RunStatus("conflict", total=total, error=str(err))
     steps = _progress_steps(rd)

@@ -32,7 +32,16 @@ from typing import Any
 import numpy as np
 import torch
 
-from methods.base import Episode, RelaySpec, RewardMethod, Segment, TextEncoder, UpdateReport
+from methods.base import (
+    Episode,
+    Filming,
+    RelaySpec,
+    RewardMethod,
+    RewardShape,
+    Segment,
+    TextEncoder,
+    UpdateReport,
+)
 from methods.common import (
     NumpyMLP,
     RegressionData,
@@ -54,15 +63,14 @@ class Furl(RewardMethod):
     """Fuzzy VLM rewards from online-aligned projection heads, recomputed per sampled batch; relay RL."""
 
     name = "furl"
-    shapes_reward = False  # the stored reward is r_task: the batch hook computes FuRL's reward at sampling
-    segment_length = 1  # single frames: FuRL embeds images
+    shape = RewardShape(sample_time=True)  # the stored reward is r_task; FuRL's is computed per sampled batch
 
     def __init__(self, cfg: Any, task: Any) -> None:
         super().__init__(cfg, task)
         f = self.config
-        self.backbone = cfg.vlm.backbone or DEFAULT_BACKBONE
-        self.segment_stride = f.frame_stride
         self.view = single_view(task, f.view)
+        # single frames (segments of length 1): FuRL embeds images
+        self.filming = Filming(cfg.vlm.backbone or DEFAULT_BACKBONE, (self.view,), 1, f.frame_stride)
         self.sparse = f.task_reward == "sparse" or (f.task_reward == "auto" and task.metric == "success")
         self.rng = np.random.default_rng([cfg.seed, 0x46524C])
         self.frames = RegressionData(f.dataset_size)
@@ -146,9 +154,6 @@ class Furl(RewardMethod):
         return self.schedule is not None and self.schedule.active
 
     # --- data ---
-    def camera_views(self) -> list[str]:
-        return [self.view]
-
     def wants_render(self, episode: Episode) -> list[str] | None:
         return None if episode.index % self.config.render_every else [self.view]
 

@@ -11,7 +11,16 @@ import torch
 
 from core.config import ConfigError
 from core.devices import select_device
-from methods.base import Episode, ReferenceSequence, RewardMethod, Segment, StateSignal, UpdateReport
+from methods.base import (
+    Episode,
+    Filming,
+    ReferenceSequence,
+    RewardMethod,
+    RewardShape,
+    Segment,
+    StateSignal,
+    UpdateReport,
+)
 from methods.common import load_torch_state, pearson, torch_state
 from methods.mvr.data import ReferenceSet, SegmentDataset
 from methods.mvr.relevance import NumpyRelevance, RelevanceModel
@@ -21,10 +30,6 @@ from methods.mvr.trainer import FitSettings, fit
 AZIMUTHS = (0, 90, 180, 270)
 SEQ_EPISODE = 1_000_000
 """A segment's sequence id is ``episode_index * SEQ_EPISODE + start`` (D and D_ref keep it)."""
-MVR_VARIANTS = (
-    "no-reg", "no-reference", "direct", "clip", "views-1", "views-2", "views-3", "views-4",
-    *(f"view-{a}" for a in AZIMUTHS), "all-view", "attention", "vlm-only", "sparse", "hand-camera", "no-reg-sparse",
-)
 DEFAULT_BACKBONE = "viclip-l"
 CLIP_BACKBONE = "clip:ViT-H-14/laion2b_s32b_b79k"
 
@@ -39,52 +44,52 @@ class VariantSpec:
     attention: bool = False
     all_views: bool = False
     task_reward_scale: float = 1.0
+    sparse_task_reward: bool = False
     n_views: int | None = None
     fixed_view: str | None = None
     hand_camera: bool = False
     backbone: str | None = None
 
 
+_PAPER = VariantSpec()
+VARIANT_SPECS: dict[str | None, VariantSpec] = {
+    None: _PAPER,
+    "no-reg": replace(_PAPER, use_reg=False),
+    "no-reference": replace(_PAPER, reference=False),
+    "direct": replace(_PAPER, objective="direct", use_reg=False),
+    "clip": replace(_PAPER, backbone=CLIP_BACKBONE),
+    **{f"views-{n}": replace(_PAPER, n_views=n) for n in (1, 2, 3, 4)},  # the first n of az000, az090, ...
+    **{f"view-{a}": replace(_PAPER, fixed_view=f"az{a:03d}") for a in AZIMUTHS},
+    "all-view": replace(_PAPER, all_views=True),
+    "attention": replace(_PAPER, attention=True),
+    "vlm-only": replace(_PAPER, task_reward_scale=0.0),
+    "sparse": replace(_PAPER, sparse_task_reward=True),
+    "hand-camera": replace(_PAPER, hand_camera=True),
+    "no-reg-sparse": replace(_PAPER, use_reg=False, sparse_task_reward=True),
+}
+"""Each variant's changes, as data (the registration's variant names are this table's keys)."""
+MVR_VARIANTS = tuple(k for k in VARIANT_SPECS if k is not None)
+
+
 def variant_spec(variant: str | None) -> VariantSpec:
-    """The changes a variant makes; views-N takes the first N of az000, az090, az180, az270."""
-    v = VariantSpec()
-    if variant is None or variant == "sparse":  # sparse changes the env's task reward only
-        return v
-    if variant not in MVR_VARIANTS:
-        raise ValueError(f"unknown MVR variant {variant!r}; valid: {', '.join(MVR_VARIANTS)}")
-    if variant.startswith("views-"):
-        return replace(v, n_views=int(variant.split("-")[1]))
-    if variant.startswith("view-"):
-        return replace(v, fixed_view=f"az{int(variant.split('-')[1]):03d}")
-    return {
-        "no-reg": replace(v, use_reg=False),
-        "no-reg-sparse": replace(v, use_reg=False),  # and the sparse task reward (RewardMethod.sparse_task_reward)
-        "no-reference": replace(v, reference=False),
-        "direct": replace(v, objective="direct", use_reg=False),
-        "clip": replace(v, backbone=CLIP_BACKBONE),
-        "all-view": replace(v, all_views=True),
-        "attention": replace(v, attention=True),
-        "vlm-only": replace(v, task_reward_scale=0.0),
-        "hand-camera": replace(v, hand_camera=True),
-    }[variant]
+    """The changes a variant makes (the run config has checked the name against `MVR_VARIANTS`)."""
+    return VARIANT_SPECS[variant]
 
 
 class MVR(RewardMethod):
     """State relevance learned from multi-view video comparisons; reward = log-likelihood against D_ref."""
 
     name = "mvr"
-    shapes_reward = True
 
     def __init__(self, cfg: Any, task: Any) -> None:
         super().__init__(cfg, task)
         m = self.config
-        self.segment_length, self.segment_stride = m.segment_length, m.segment_stride
-        self.frame_align = m.frame_align
         self.spec = variant_spec(cfg.variant)
-        self.weight = m.weight
-        self.task_reward_scale = self.spec.task_reward_scale
-        self.backbone = cfg.vlm.backbone or self.spec.backbone or DEFAULT_BACKBONE
         self.views = self._views(m.views, task)
+        self.filming = Filming(cfg.vlm.backbone or self.spec.backbone or DEFAULT_BACKBONE, tuple(self.views),
+                               m.segment_length, m.segment_stride, m.frame_align)
+        self.shape = RewardShape(weight=m.weight, per_step=True, task_reward_scale=self.spec.task_reward_scale,
+                                 sparse_task_reward=self.spec.sparse_task_reward)
         self.rng = np.random.default_rng([cfg.seed, 0x4D5652])
         torch.manual_seed(cfg.seed)
         try:
@@ -136,9 +141,6 @@ class MVR(RewardMethod):
         return self.table(f)
 
     # --- analysis hooks ---
-    def camera_views(self) -> list[str]:
-        return list(self.views)
-
     def state_signals(self, states: np.ndarray) -> list[StateSignal]:
         """The learned relevance f(s) (eq. 2; zeros before the first fit)."""
         return [StateSignal("f", "Learned relevance", self.relevance(np.asarray(states, np.float32)))]

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from methods.base import AgentSpec, Episode, RewardMethod, Segment, UpdateReport
+from methods.base import AgentSpec, Episode, Filming, RewardMethod, RewardShape, Segment, UpdateReport
 from methods.common import (
     NumpyMLP,
     RegressionData,
@@ -79,24 +79,18 @@ class RoboClip(RewardMethod):
     """End-of-episode video-text similarity added to the final transition's reward."""
 
     name = "roboclip"
-    segment_length = 0  # one clip spanning the whole episode
-    segment_stride = 0
 
     def __init__(self, cfg: Any, task: Any) -> None:
         super().__init__(cfg, task)
         r = self.config
-        variant = cfg.variant or "adapted"
-        if variant not in ROBOCLIP_VARIANTS:
-            raise ValueError(f"unknown RoboCLIP variant {variant!r}; valid: {', '.join(ROBOCLIP_VARIANTS)}")
-        self.original = variant == "original"
-        self.backbone = cfg.vlm.backbone or (ORIGINAL_BACKBONE if self.original else ADAPTED_BACKBONE)
-        self.backbone_options = roboclip_backbone_options(self.original, self.backbone, r.pixels, task)
-        self.weight = 0.0  # no per-step VLM reward
-        self.bonus_weight = r.weight
-        self.task_reward_scale = r.task_reward_scale
-        self.shapes_reward = r.task_reward_scale != 1.0  # only to scale r_task; reward() is zero
+        self.original = (cfg.variant or "adapted") == "original"
+        backbone = cfg.vlm.backbone or (ORIGINAL_BACKBONE if self.original else ADAPTED_BACKBONE)
         self.view = single_view(task, r.view)
-        self.frame_align = r.frame_align
+        # one clip spanning the whole episode (length and stride 0)
+        self.filming = Filming(backbone, (self.view,), 0, 0, r.frame_align,
+                               roboclip_backbone_options(self.original, backbone, r.pixels, task))
+        self.shape = RewardShape(task_reward_scale=r.task_reward_scale, episode_bonus=True)
+        self.bonus_weight = r.weight
         self.rng = np.random.default_rng([cfg.seed, 0x52434C])
         torch.manual_seed(cfg.seed)
         self.model = StateModel(task.obs_dim, r.hidden, 1)
@@ -111,10 +105,8 @@ class RoboClip(RewardMethod):
         self._recent: dict[str, list[float]] = {"bonus": [], "sim": [], "ret": [], "succ": []}
 
     def reward(self, states: np.ndarray) -> np.ndarray:
+        """No per-step reward: zeros (``shape.per_step`` is False, so training never asks)."""
         return np.zeros(len(states), np.float32)
-
-    def camera_views(self) -> list[str]:
-        return [self.view]
 
     def wants_render(self, episode: Episode) -> list[str] | None:
         return None if episode.index % self.config.render_every else [self.view]

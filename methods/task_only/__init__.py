@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-from methods.base import RewardMethod
+from methods.base import RewardMethod, RewardShape
 
 
 class TaskOnly(RewardMethod):
     """r = r_task: the plain TQC/SAC baseline of the paper's tables."""
 
     name = "task-only"
-    weight = 0.0
-    shapes_reward = False
+
+    def __init__(self, cfg: Any, task: Any) -> None:
+        super().__init__(cfg, task)
+        self.shape = RewardShape(sparse_task_reward=cfg.variant == "sparse")
 
     def reward(self, states: np.ndarray) -> np.ndarray:
         return np.zeros(len(states), dtype=np.float32)

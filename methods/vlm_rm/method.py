@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from methods.base import Episode, RewardMethod, Segment, TextEncoder, UpdateReport
+from methods.base import Episode, Filming, RewardMethod, RewardShape, Segment, TextEncoder, UpdateReport
 from methods.common import (
     NumpyMLP,
     RegressionData,
@@ -43,19 +43,15 @@ class VlmRm(RewardMethod):
     """CLIP goal-baseline rewards of filmed frames, regressed on states (MSE) and added to r_task."""
 
     name = "vlm-rm"
-    shapes_reward = True
-    segment_length = 1  # single frames: CLIP is an image model
 
     def __init__(self, cfg: Any, task: Any) -> None:
         super().__init__(cfg, task)
         c = self.config
-        if cfg.variant not in (None, *VLM_RM_VARIANTS):
-            raise ValueError(f"unknown VLM-RM variant {cfg.variant!r}; valid: {', '.join(VLM_RM_VARIANTS)}")
-        self.weight = c.weight
-        self.task_reward_scale = 0.0 if cfg.variant == "vlm-only" else 1.0
-        self.backbone = cfg.vlm.backbone or DEFAULT_BACKBONE
-        self.segment_stride = c.frame_stride
         self.view = single_view(task, c.view)
+        # single frames (segments of length 1): CLIP is an image model
+        self.filming = Filming(cfg.vlm.backbone or DEFAULT_BACKBONE, (self.view,), 1, c.frame_stride)
+        self.shape = RewardShape(weight=c.weight, per_step=True,
+                                 task_reward_scale=0.0 if cfg.variant == "vlm-only" else 1.0)
         self.target_prompts = split_prompts(c.target_prompts) or [task.prompt]
         self.baseline_prompts = split_prompts(c.baseline_prompts) or [BASELINE_PROMPTS.get(task.suite, "a robot")]
         self.rng = np.random.default_rng([cfg.seed, 0x564C4D])
@@ -85,9 +81,6 @@ class VlmRm(RewardMethod):
         return self.f(states)[:, 0]
 
     # --- data ---
-    def camera_views(self) -> list[str]:
-        return [self.view]
-
     def wants_render(self, episode: Episode) -> list[str] | None:
         return None if episode.index % self.config.render_every else [self.view]
 

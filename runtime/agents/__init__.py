@@ -1,6 +1,6 @@
 """The one adapter onto SB3/sb3-contrib/SBX internals, one concept per module:
 
-- (`runtime.agent_kinds`, beside this package so that runtime/config.py can read it: the registry of what
+- (`runtime.agent_kinds`, beside this package so that runtime/config/ can read it: the registry of what
   ``agent.name`` builds, `AGENTS` of `AgentKind`, re-exported here);
 - `build`: agents from config (`build_agent`), a method's `AgentSpec` (`agent_spec`, `agent_kind`,
   `rollout_transitions`);
@@ -10,7 +10,7 @@
 - `obs_norm`: SimBa's RSNorm (`ObsNormalizer`);
 - `state`: agent parameters and RNG keys without pickle (agent.bin), the loop state a checkpoint needs;
 - `relay`: the second agent of a method's `RelaySpec` (`RelayAgent`, FuRL);
-- `internals`: `LIBRARY_INTERNALS`, every private library name relied on (tests/test_sb3_contract.py).
+- `internals`: `LIBRARY_INTERNALS`, every private library name relied on (tests/runtime/test_sb3_contract.py).
 
 Modules of this package import each other directly, never through this file, which only re-exports.
 """

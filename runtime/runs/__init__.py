@@ -24,7 +24,14 @@ from runtime.runs.checkpoints import (
     write_failure,
 )
 from runtime.runs.errors import CheckpointDamaged, RunDirError, RunWriteError
-from runtime.runs.identity import LATER_DEFAULTS, NON_IDENTITY_KEYS, OFF_SECTIONS, config_digest, identity, json_digest
+from runtime.runs.identity import (
+    IDENTITY_DEFAULTS,
+    NON_IDENTITY_KEYS,
+    SWITCHED_SECTIONS,
+    config_digest,
+    identity,
+    json_digest,
+)
 from runtime.runs.io import atomic_write_bytes, atomic_write_json, atomic_write_text, read_json
 from runtime.runs.lock import RunLocked, lock_holder, run_lock
 from runtime.runs.names import LABEL_SEP, column_name, run_dir
@@ -33,8 +40,8 @@ from runtime.runs.rundir import RunDir
 from runtime.runs.tables import read_table
 
 __all__ = [
-    "CHECKPOINT_DIRS", "CHECKPOINT_INVARIANT", "DAMAGED_PREFIX", "EVAL_COLUMNS", "LABEL_SEP", "LATER_DEFAULTS",
-    "LOCK_FILE", "META_SCHEMA", "NON_IDENTITY_KEYS", "OFF_SECTIONS", "TMP_PREFIX", "TRASH_PREFIX",
+    "CHECKPOINT_DIRS", "CHECKPOINT_INVARIANT", "DAMAGED_PREFIX", "EVAL_COLUMNS", "IDENTITY_DEFAULTS", "LABEL_SEP",
+    "LOCK_FILE", "META_SCHEMA", "NON_IDENTITY_KEYS", "SWITCHED_SECTIONS", "TMP_PREFIX", "TRASH_PREFIX",
     "CheckpointDamaged", "CheckpointScan", "CheckpointWriter", "RunDir", "RunDirError", "RunLocked", "RunWriteError",
     "atomic_write_bytes", "atomic_write_json", "atomic_write_text", "clean_stale_tmp", "column_name",
     "config_digest", "git_commit", "identity", "json_digest", "latest_checkpoint", "lock_holder", "method_meta",

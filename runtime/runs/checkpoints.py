@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from core.assets import sha256_file
+from core.fetch import sha256_file
 from core.run_format import CHECKPOINT_DIRS, DAMAGED_PREFIX, TMP_PREFIX, TRASH_PREFIX
 from runtime.runs.errors import CheckpointDamaged, RunDirError, RunWriteError
 from runtime.runs.identity import json_digest

@@ -14,12 +14,13 @@ if TYPE_CHECKING:
 
 # Keys that may differ between the stored config and a rerun without it being a different run.
 NON_IDENTITY_KEYS = ("out", "log.", "env.h1_ankle_mesh")  # the mesh path: its sha256 is checked
-LATER_DEFAULTS: dict[str, Any] = {
+IDENTITY_DEFAULTS: dict[str, Any] = {
     "agent.critic_net_arch": [], "agent.target_entropy_scale": 1.0, "agent.weight_decay": 0.0,
     "agent.adam_beta1": 0.9, "agent.policy_delay": 1, "agent.normalize_obs": False,
 }
-"""Keys added after runs existed (issue 15's agent options), part of a run's identity only away from these values
-(the behaviour before them): runs made earlier keep their ids, checkpoints and directories."""
+"""Keys that enter a run's identity only away from these values: a new option listed here with its default (the
+behaviour without it) leaves the ids, checkpoints and directories of existing runs unchanged while it is at that
+default."""
 
 
 def json_digest(obj: Any) -> str:
@@ -28,19 +29,19 @@ def json_digest(obj: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-OFF_SECTIONS = {"obs.": "obs.visual"}
-"""Sections that are no part of a run's identity while their switch is off (empty): a state-observation run has
-the id (and checkpoint digest) it had before the ``obs`` section existed."""
+SWITCHED_SECTIONS = {"obs.": "obs.visual"}
+"""Sections (key prefix -> their switch) that enter a run's identity only when their switch is on (non-empty): a
+state-observation run's id (and checkpoint digest) is the same with or without the ``obs`` section in its config."""
 
 
 def identity(cfg_dict: dict[str, Any]) -> dict[str, Any]:
-    """The config keys that make a run what it is (``out`` and logging settings excluded, `LATER_DEFAULTS` at their
-    values too), flattened."""
+    """The config keys that make a run what it is, flattened: ``out`` and logging settings excluded, as are
+    `IDENTITY_DEFAULTS` at their values and `SWITCHED_SECTIONS` whose switch is off."""
     flat = flatten(cfg_dict)
-    off = [prefix for prefix, switch in OFF_SECTIONS.items() if not flat.get(switch)]
+    off = [prefix for prefix, switch in SWITCHED_SECTIONS.items() if not flat.get(switch)]
     skip = (*NON_IDENTITY_KEYS, *off)
     return {k: v for k, v in sorted(flat.items()) if not any(k == p or k.startswith(p) for p in skip)
-            and not (k in LATER_DEFAULTS and v == LATER_DEFAULTS[k])}
+            and not (k in IDENTITY_DEFAULTS and v == IDENTITY_DEFAULTS[k])}
 
 
 def config_digest(cfg: RunConfig | dict[str, Any]) -> str:

@@ -87,7 +87,7 @@ class RunDir:
         if meta_path.is_file():  # keep the original creation record, note the resume
             old = read_json(meta_path)
             start = {k: v for k, v in meta.items() if k not in ("schema", "task", "method")}
-            entries = {k: old.get(k, meta[k]) for k in ("task", "method")}  # a run begun before schema 2 gains them
+            entries = {k: old.get(k, meta[k]) for k in ("task", "method")}  # a schema-1 meta.json gains them
             meta = {**old, "schema": max(int(old.get("schema", 1)), META_SCHEMA), **entries,
                     "resumed": old.get("resumed", []) + [start]}
         atomic_write_json(meta_path, meta)
@@ -176,7 +176,7 @@ class RunDir:
                                 (self.updates_path, self.read_updates, "update_rows")):
             rows = [r for r in read() if r["step"] <= step]
             expected = state.get(key)
-            if expected is None:  # a checkpoint from before issue 14: only its last evaluation step is known
+            if expected is None:  # a checkpoint without per-table row counts: only its last evaluation step is known
                 last = int(state.get("last_eval_step", 0))
                 if key != "eval_rows" or last == 0 or (rows and rows[-1]["step"] == last):
                     continue

@@ -1,0 +1,263 @@
+"""The oracle ladder: does a known-good signal, carried through each method's pipeline, change learning?
+
+Grid ``oracle-ladder`` (`experiments.grids`), the oracle study's reduced agent settings (`oracle_study.REDUCED`,
+the same for every arm), 10^5 steps, evaluation every 10^4:
+
+- A TQC-Dense (positive control), B TQC-Sparse (negative control);
+- C the success flag plus ``w * progress(s)`` straight from the oracle (method ``oracle``: no VLM, no f, no D_ref),
+  at MVR's w = 0.1 and at w = 1;
+- D MVR-Sparse with the synthetic oracle VLM, E MVR-Sparse with the null VLM (U(0, 1), no task knowledge);
+- F MVR-Dense with the oracle VLM.
+
+Rung 0 (``--experts``): MetaWorld's scripted expert policies on the harness's own envs: the oracle's progress on
+their episodes rises to 1 and they succeed, so the oracle is right. The run directories live outside the work tree
+(default ``~/mvr-runs/oracle-ladder``), so the grid can run in parts (``--tasks``, ``--methods``) and resumes.
+
+    .venv/bin/python benchmarks/oracle_ladder.py --experts                 # rung 0 (a minute)
+    .venv/bin/python benchmarks/oracle_ladder.py                            # the grid (resumes) + report
+    .venv/bin/python benchmarks/oracle_ladder.py --tasks window-close --methods task-only
+    .venv/bin/python benchmarks/oracle_ladder.py --report-only              # report, curves, diagnostics
+    .venv/bin/python benchmarks/oracle_ladder.py --measure                  # where MVR's signal goes (finished runs)
+    .venv/bin/python benchmarks/oracle_ladder.py --gpu --print              # the paper-settings version (one GPU)
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from oracle_study import REDUCED, diagnostics, read_rows, report_argv
+
+GRID = "oracle-ladder"
+DEFAULT_OUT = str(Path.home() / "mvr-runs" / "oracle-ladder")
+PAPER_AGENT = {
+    # the paper's TQC (methods.md): 8 envs, [256, 256, 256], 16 gradient steps per 16 transitions; MVR as REDUCED
+    **{k: v for k, v in REDUCED.items() if not k.startswith(("env.", "agent."))},
+    "env.n_envs": "8", "agent.net_arch": "256,256,256", "agent.gradient_steps": "16",
+    "agent.learning_starts": "2000", "agent.buffer_size": "100000",
+    "eval.every": "5000", "eval.episodes": "5", "checkpoint.every": "10000",
+}
+"""The GPU version: paper agent settings; sized by ``--gpu`` (fewer steps and arms) to fit 8 minutes on one GPU."""
+GPU_STEPS = 20_000
+GPU_FILTER = ("--tasks", "window-close", "--seeds", "0", "--methods", "task-only,mvr,oracle")
+
+
+def arm_name(run: Path) -> str:
+    """The arm letter of a run directory ``cw10/<task>/<method>/<variant+label>/seed<k>``."""
+    method, variant = run.parts[-3], run.parts[-2]
+    if method == "task-only":
+        return "B" if variant.startswith("sparse") else "A"
+    if method == "oracle":
+        return "C"
+    if method == "mvr":
+        if "null" in variant:
+            return "E"
+        return "D" if variant.startswith("sparse") else "F"
+    return "?"
+
+
+def sweep_argv(steps: int, workers: int, out: str, sets: dict[str, str], filters: list[str]) -> list[str]:
+    argv = ["sweep", "--grid", GRID, "--steps", str(steps), "--workers", str(workers), "--out", out, *filters]
+    for key, value in sets.items():
+        argv += ["--set", f"{key}={value}"]
+    return argv
+
+
+T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262}
+"""Student-t 97.5 % quantiles by degrees of freedom (a 95 % interval of a mean over few seeds)."""
+
+
+def mean_ci(x: list[float]) -> tuple[float, float]:
+    """Mean and the half-width of its 95 % t-interval (0 for one value)."""
+    v = np.asarray([a for a in x if math.isfinite(a)], np.float64)
+    if len(v) == 0:
+        return float("nan"), float("nan")
+    if len(v) == 1:
+        return float(v[0]), 0.0
+    return float(v.mean()), float(T95.get(len(v) - 1, 1.96) * v.std(ddof=1) / math.sqrt(len(v)))
+
+
+def groups(out: str) -> dict[tuple[str, str, str], list[Path]]:
+    """(task, arm letter, method/variant) -> its seed directories with an eval.csv."""
+    g: dict[tuple[str, str, str], list[Path]] = {}
+    for ev in sorted(Path(out).glob("cw10/*/*/*/seed*/eval.csv")):
+        run = ev.parent
+        g.setdefault((run.parts[-4], arm_name(run), f"{run.parts[-3]}/{run.parts[-2]}"), []).append(run)
+    return g
+
+
+def curves(out: str) -> tuple[str, list[dict[str, object]]]:
+    """Success against steps per task and arm: mean and 95 % CI over seeds; a Markdown table and CSV rows."""
+    rows: list[dict[str, object]] = []
+    lines = ["| task | arm | method/variant | seeds | success at each evaluation (mean ± 95 % CI) | over all evals |",
+             "|---|---|---|---|---|---|"]
+    for (task, arm, mv), runs in sorted(groups(out).items()):
+        evals = [read_rows(r / "eval.csv") for r in runs]
+        steps = sorted({int(e["step"]) for ev in evals for e in ev})
+        cells = []
+        for s in steps:
+            vals = [e["success_rate"] for ev in evals for e in ev if int(e["step"]) == s]
+            m, h = mean_ci(vals)
+            rows.append({"task": task, "arm": arm, "run": mv, "step": s, "seeds": len(vals), "success_mean": m,
+                         "success_ci95": h})
+            cells.append(f"{m:.2f}±{h:.2f}")
+        overall = mean_ci([float(np.mean([e["success_rate"] for e in ev])) for ev in evals if ev])
+        lines.append(f"| {task} | {arm} | {mv} | {len(runs)} | {' '.join(cells)} | "
+                     f"{overall[0]:.3f} ± {overall[1]:.3f} |")
+    return "\n".join(lines) + "\n", rows
+
+
+def plot_curves(rows: list[dict[str, object]], path: Path) -> None:
+    """One panel per task: each arm's mean success with its 95 % band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = sorted({str(r["task"]) for r in rows})
+    fig, axes = plt.subplots(1, max(1, len(tasks)), figsize=(6 * max(1, len(tasks)), 4), squeeze=False)
+    for ax, task in zip(axes[0], tasks, strict=False):
+        for run in sorted({str(r["run"]) for r in rows if r["task"] == task}):
+            rr = [r for r in rows if r["task"] == task and r["run"] == run]
+            x = np.array([r["step"] for r in rr], float)
+            m = np.array([r["success_mean"] for r in rr], float)
+            h = np.array([r["success_ci95"] for r in rr], float)
+            (line,) = ax.plot(x, m, label=f"{rr[0]['arm']} {run}")
+            ax.fill_between(x, m - h, m + h, color=line.get_color(), alpha=0.15)
+        ax.set(title=task, xlabel="env steps", ylabel="success rate", ylim=(-0.05, 1.05))
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def expert_rung(tasks: list[str], episodes: int) -> str:
+    """Rung 0: MetaWorld's scripted experts on the harness's envs, and the oracle's progress on their episodes.
+
+    Progress at the first step, not at reset: MetaWorld's window-close returns a reset observation with the
+    window's handle where the model left it (closed, d = 0.01 m) and the opened window only from the first step
+    on, so its reset state reads as 80 % progress. The goal term (progress without the reach term) is what must
+    reach 1 at success."""
+    import metaworld.policies as policies
+
+    from tasks import get_task
+    from tasks.metaworld.progress import ORACLES, REACH_WEIGHT, reach_progress
+
+    lines = ["| task | episodes | expert success | progress at step 1 | max progress | final progress | "
+             "goal term at first success | steps to first success |", "|---|---|---|---|---|---|---|---|"]
+    for name in tasks:
+        spec = get_task("cw10", name)
+        cls = "Sawyer" + "".join(p.capitalize() for p in name.split("-")) + "V3Policy"
+        policy = getattr(policies, cls)()
+        succ, p1, pmax, pend, gfirst, tfirst = [], [], [], [], [], []
+        for ep in range(episodes):
+            env = spec.make_env(1000 + ep)
+            obs, _ = env.reset()
+            states, first, info = [], None, {}
+            for t in range(spec.episode_steps):
+                obs, _, _, _, info = env.step(np.clip(policy.get_action(obs), -1, 1))
+                states.append(obs.astype(np.float32))
+                if first is None and info.get("success", 0.0) > 0:
+                    first = t
+            env.close()
+            x = np.stack(states)
+            prog = np.asarray(spec.progress(x), np.float64)
+            goal = (prog - REACH_WEIGHT * reach_progress(x, ORACLES[name].tool)) / (1.0 - REACH_WEIGHT)
+            succ.append(float(info.get("success", 0.0)))
+            p1.append(float(prog[0]))
+            pmax.append(float(prog.max()))
+            pend.append(float(prog[-1]))
+            if first is not None:
+                gfirst.append(float(goal[first]))
+                tfirst.append(first + 1)
+
+        def m(x: list[float]) -> str:
+            return f"{np.mean(x):.3f}" if x else "–"
+
+        lines.append(f"| {name} | {episodes} | {m(succ)} | {m(p1)} | {m(pmax)} | {m(pend)} | {m(gfirst)} | "
+                     f"{m(tfirst)} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    from experiments.grids import LADDER_TASKS
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--steps", type=int, default=100_000)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", default=DEFAULT_OUT, help=f"run directories (default {DEFAULT_OUT})")
+    p.add_argument("--report-dir", default="reports/examples/oracle-ladder")
+    p.add_argument("--tasks", default=None, help="run only these ladder tasks (comma list)")
+    p.add_argument("--methods", default=None, help="run only these methods (task-only, oracle, mvr)")
+    p.add_argument("--seeds", default=None, help="run only these seeds (e.g. 0-2)")
+    p.add_argument("--experts", action="store_true", help="rung 0 only: the scripted experts and the oracle")
+    p.add_argument("--expert-episodes", type=int, default=10)
+    p.add_argument("--measure", action="store_true",
+                   help="measure MVR's reward in the finished MVR runs (benchmarks/oracle_ladder_measure.py)")
+    p.add_argument("--gpu", action="store_true",
+                   help=f"the paper's agent settings, {GPU_STEPS} steps, window-close seed 0 (sized for 8 minutes)")
+    p.add_argument("--print", action="store_true", help="print the harness commands and stop")
+    p.add_argument("--report-only", action="store_true", help="only rebuild the report from existing runs")
+    a = p.parse_args()
+    if a.experts:
+        text = expert_rung(list(LADDER_TASKS), a.expert_episodes)
+        Path(a.report_dir).mkdir(parents=True, exist_ok=True)
+        (Path(a.report_dir) / "experts.md").write_text(text)
+        print(text)
+        return 0
+    if a.measure:
+        from oracle_ladder_measure import measure
+
+        text = measure(a.out, [t for t in LADDER_TASKS if not a.tasks or t in a.tasks.split(",")])
+        Path(a.report_dir).mkdir(parents=True, exist_ok=True)
+        (Path(a.report_dir) / "measurements.md").write_text(text)
+        print(text)
+        return 0
+    filters: list[str] = []
+    for flag, value in (("--tasks", a.tasks), ("--methods", a.methods), ("--seeds", a.seeds)):
+        if value:
+            filters += [flag, value]
+    sets, steps = REDUCED, a.steps
+    if a.gpu:
+        sets, steps = PAPER_AGENT, GPU_STEPS
+        filters = filters or list(GPU_FILTER)
+    sweep, report = sweep_argv(steps, a.workers, a.out, sets, filters), report_argv(a.out, a.report_dir)
+    if a.print:
+        print("harness " + shlex.join(sweep))
+        print("harness " + shlex.join(report))
+        return 0
+    from harness.cli import main as harness
+
+    t0 = time.time()
+    if not a.report_only:
+        rc = harness(sweep)
+        if rc != 0:
+            print(f"the sweep failed (exit {rc}); the report is not written", file=sys.stderr)
+            return rc
+    rc = harness(report)
+    out_dir = Path(a.report_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    table, rows = curves(a.out)
+    with (out_dir / "curves.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=["task", "arm", "run", "step", "seeds", "success_mean", "success_ci95"])
+        w.writeheader()
+        w.writerows(rows)
+    if rows:
+        plot_curves(rows, out_dir / "curves.png")
+    (out_dir / "curves.md").write_text(table)
+    diag = diagnostics(a.out)
+    (out_dir / "diagnostics.md").write_text(diag)
+    print(table)
+    print(diag)
+    print(f"{(time.time() - t0) / 60:.1f} min", file=sys.stderr)
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())

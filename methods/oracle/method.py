@@ -1,0 +1,38 @@
+"""Oracle progress: r = r_task + w * progress(s_t), the task's ground-truth progress of each state.
+
+A diagnostic rung between the task reward and MVR (the oracle ladder, benchmarks/oracle_ladder.py): it gives
+the agent the very signal the synthetic oracle backbone scores clips with (`TaskSpec.progress`, CW10's success
+geometry, tasks/metaworld/progress.py), at a chosen weight, without any VLM, relevance model f or D_ref. If
+learning does not improve with it, no method that only recovers that signal can improve learning either.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from core.config import ConfigError
+from methods.base import RewardMethod, RewardShape
+
+ORACLE_VARIANTS = ("sparse",)
+"""sparse: the env's reward is the success flag, as MVR-Sparse's and TQC-Sparse's."""
+
+
+class OracleProgress(RewardMethod):
+    """w * progress(s) of the state each action was taken from, added to (scaled) r_task; renders nothing."""
+
+    name = "oracle"
+
+    def __init__(self, cfg: Any, task: Any) -> None:
+        super().__init__(cfg, task)
+        if getattr(task, "progress", None) is None:
+            raise ConfigError(f"method 'oracle' needs a task with a ground-truth progress (the CW10 tasks); "
+                              f"{task.key} has none")
+        self.progress = task.progress
+        self.shape = RewardShape(weight=self.config.weight, per_step=True,
+                                 sparse_task_reward=cfg.variant == "sparse")
+
+    def reward(self, states: np.ndarray) -> np.ndarray:
+        """progress(s) in [0, 1] of states float32[B, obs_dim]."""
+        return np.asarray(self.progress(np.asarray(states, np.float32)), np.float32)

@@ -1,0 +1,146 @@
+"""`RunConfig`: the run's top-level keys and its sections, with the chosen method's registered section added by
+`config_class` (so a run's config, and its id, holds only what it uses)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, is_dataclass, make_dataclass
+from functools import cache
+from typing import Any, Literal
+
+from core.config import ConfigError, check_numbers, writable_dir
+from core.registry import UnknownNameError
+from methods import METHODS, MethodInfo
+from runtime.config.agent import AgentConfig
+from runtime.config.sections import (
+    MAX_SEED,
+    MAX_STEPS,
+    CheckpointConfig,
+    EnvConfig,
+    EvalConfig,
+    LogConfig,
+    ObsConfig,
+    RenderConfig,
+    VlmConfig,
+)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One run: (suite, task, method, agent, seed, budget) and every knob of the harness."""
+
+    suite: str = "cw10"
+    """Task suite (``harness list suites``)."""
+    task: str = "window-close"
+    """Task inside the suite (``harness list tasks``)."""
+    method: str = "task-only"
+    """Reward method (``harness list methods``); its config section is added under its section name."""
+    variant: str | None = None
+    """Named variant of the method (an ablation, ``harness list variants``), stored in the run directory path."""
+    label: str | None = None
+    """Sweep label (``w=0.5``, ``agent=sac``): names a swept config difference in the run path and reports."""
+    seed: int = 0
+    """Run seed: agent, training envs (seed + rank) and evaluation env (seed + eval.seed_offset)."""
+    steps: int | None = None
+    """Total environment steps; None takes the budget's value (paper: the task's paper budget)."""
+    budget: Literal["paper", "smoke", "custom"] = "paper"
+    """``paper``: the task's paper budget; ``smoke``: a few thousand steps; ``custom``: ``steps`` given."""
+    out: str = "runs"
+    """Root directory of run directories."""
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    """The agent."""
+    env: EnvConfig = field(default_factory=EnvConfig)
+    """Training environments."""
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    """Evaluation protocol."""
+    checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
+    """Checkpointing."""
+    render: RenderConfig = field(default_factory=RenderConfig)
+    """Rendering for VLM methods."""
+    vlm: VlmConfig = field(default_factory=VlmConfig)
+    """VLM backbone."""
+    obs: ObsConfig = field(default_factory=ObsConfig)
+    """The agent's observation (state, or state + frozen image embedding)."""
+    log: LogConfig = field(default_factory=LogConfig)
+    """Logging."""
+
+    @property
+    def method_info(self) -> MethodInfo:
+        """The registration of the run's method."""
+        return METHODS.info(self.method)
+
+    @property
+    def method_config(self) -> Any:
+        """The run's method section (the field its registration's ``section`` names), or None without one."""
+        section = self.method_info.section
+        return getattr(self, section) if section else None
+
+    def validate(self) -> None:
+        check_numbers(self)
+        if self.steps is not None and self.steps <= 0:
+            raise ConfigError(f"steps must be a positive number of environment steps, got {self.steps}")
+        if self.steps is not None and self.steps > MAX_STEPS:
+            raise ConfigError(f"steps must be at most {MAX_STEPS:,} (100x the largest paper budget), got "
+                              f"{self.steps:,}")
+        if self.seed < 0:
+            raise ConfigError(f"seed must be >= 0, got {self.seed}")
+        if self.seed > MAX_SEED:
+            raise ConfigError(f"seed must be at most {MAX_SEED:,} (2**31 - 1), got {self.seed:,}")
+        info = self.method_info  # unknown methods fail naming the registered ones
+        if info.section and not hasattr(self, info.section):
+            raise ConfigError(f"this config has no {info.section!r} section for method {self.method!r}; "
+                              f"build it with config_class({self.method!r})")
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if is_dataclass(value) and hasattr(value, "validate"):
+                value.validate()
+        if self.agent.train_every % self.env.n_envs:
+            raise ConfigError(
+                f"agent.train_every ({self.agent.train_every}) must be a multiple of env.n_envs ({self.env.n_envs})"
+            )
+        if self.agent.buffer_size < 2 * self.env.n_envs:
+            raise ConfigError(f"agent.buffer_size ({self.agent.buffer_size}) must hold at least two steps of every "
+                              f"env (2 x env.n_envs = {2 * self.env.n_envs})")
+        for name in ("variant", "label"):
+            value = getattr(self, name)
+            if value is not None and ("/" in value or not value):
+                raise ConfigError(f"{name} must be a non-empty name without '/', got {value!r}")
+        info.check_variant(self.variant)
+        check_visual_view(self)
+        writable_dir("out", self.out)  # last: a run directory goes there
+
+
+@cache
+def config_class(method: str) -> type[RunConfig]:
+    """RunConfig with ``method``'s registered section added as a field (RunConfig itself for a method without)."""
+    info = METHODS.info(method)
+    if info.config is None:
+        return RunConfig
+    section = info.section
+    assert section is not None
+    cls = make_dataclass(
+        "RunConfig", [(section, info.config, field(default_factory=info.config))], bases=(RunConfig,), frozen=True,
+        namespace={"__doc__": RunConfig.__doc__, "__module__": __name__, "__qualname__": f"RunConfig[{method}]"},
+    )
+    return cls
+
+
+def check_visual_view(cfg: RunConfig) -> None:
+    """``obs.visual``'s view exists in the run's task rig (skipped when the task itself is unknown: that fails
+    elsewhere, naming the tasks); else a ConfigError listing the rig's views."""
+    view = cfg.obs.view
+    if view is None:
+        return
+    from tasks import get_task
+
+    try:
+        rig = get_task(cfg.suite, cfg.task).camera_rig
+    except (UnknownNameError, KeyError):
+        return
+    if view not in rig.names():
+        raise ConfigError(f"obs.visual={cfg.obs.visual!r}: unknown view {view!r} for {cfg.suite}/{cfg.task}; "
+                          f"this rig has: {', '.join(rig.names())}")
+
+
+def default_config(method: str = "task-only", **values: Any) -> RunConfig:
+    """The defaults of a run of ``method`` (its section included), with top-level ``values`` replaced."""
+    return config_class(method)(method=method, **values)

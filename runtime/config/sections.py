@@ -1,0 +1,224 @@
+"""The run's sections other than the agent's (``env``, ``eval``, ``checkpoint``, ``render``, ``vlm``, ``obs``,
+``log``), their parsers, and the step and seed bounds they share with the run."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar, Literal
+
+from core.config import ConfigError, at_most, device_name, non_negative, positive
+from core.registry import UnknownNameError
+
+MAX_STEPS = 10**9
+"""The most environment steps a run may ask for: 100x the largest paper budget (10M steps per humanoid task)."""
+MAX_SEED = 2**31 - 1
+"""The largest run seed and eval seed offset: their sum (the eval env's seed) stays a valid numpy seed (< 2**32)."""
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Training environments."""
+
+    SECTION: ClassVar[str] = "env"
+
+    n_envs: int = 8
+    """Parallel environments (in-process vector env; seeds seed + rank)."""
+    h1_model: Literal["humanoidbench", "menagerie"] = "humanoidbench"
+    """Humanoid suite's H1 collision model: ``humanoidbench`` (HumanoidBench's h1_pos: mesh-hull contacts, its
+    ankle mesh and inertia) or ``menagerie`` (today's MuJoCo Menagerie unitree_h1); recorded in the env version.
+    Other suites ignore it."""
+    h1_ankle_mesh: str = ""
+    """Explicit path of HumanoidBench's ankle mesh (asset ``humanoidbench/h1_ankle_link.stl``, sha256 checked);
+    empty: ``$MVR_HARNESS_ASSETS``, then the copy shipped with the package, then the cache. Not part of a run's
+    identity."""
+
+    def validate(self) -> None:
+        positive(self, "n_envs")
+        at_most(self, 256, "n_envs")
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """The evaluation protocol: a separate env, deterministic policy, fixed episodes."""
+
+    SECTION: ClassVar[str] = "eval"
+
+    every: int = 100_000
+    """Environment steps between evaluations (a final one is added at the end)."""
+    episodes: int = 10
+    """Episodes per evaluation."""
+    deterministic: bool = True
+    """Use the policy's mean action."""
+    seed_offset: int = 1_000_000
+    """Evaluation env seed = run seed + this (disjoint from the training envs' seeds)."""
+
+    def validate(self) -> None:
+        positive(self, "every", "episodes")
+        at_most(self, MAX_STEPS, "every")
+        at_most(self, 10_000, "episodes")
+        non_negative(self, "seed_offset")
+        at_most(self, MAX_SEED, "seed_offset")
+
+
+@dataclass(frozen=True)
+class CheckpointConfig:
+    """Periodic, atomic, resumable checkpoints."""
+
+    SECTION: ClassVar[str] = "checkpoint"
+
+    every: int = 100_000
+    """Environment steps between checkpoints (one is also written at the end)."""
+    save_buffer: bool = True
+    """Include the replay buffer (needed for exact resume; large for paper-scale runs)."""
+
+    def validate(self) -> None:
+        positive(self, "every")
+        at_most(self, MAX_STEPS, "every")
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """Offscreen rendering of episodes for VLM methods."""
+
+    SECTION: ClassVar[str] = "render"
+
+    width: int = 224
+    """Image width in pixels."""
+    height: int = 224
+    """Image height in pixels."""
+    visual: Literal["fast", "default"] = "fast"
+    """MuJoCo visual preset: ``fast`` (no shadows/reflections/multisampling) or ``default``."""
+    record: bool = False
+    """Write each rendered episode to ``<run>/recordings/*.mcap`` (frames per view, states, scores)."""
+
+    def validate(self) -> None:
+        positive(self, "width", "height")
+        at_most(self, 4096, "width", "height")
+
+
+SYNTHETIC_PROGRESS = ("task", "null")
+
+
+@dataclass(frozen=True)
+class VlmConfig:
+    """The vision-language backbone shared by VLM reward methods."""
+
+    SECTION: ClassVar[str] = "vlm"
+
+    backbone: str | None = None
+    """Backbone name (``harness list backbones``); None uses the method's default."""
+    device: str = "auto"
+    """Torch device for the backbone: ``auto`` (cuda if available), ``cpu``, ``cuda`` or ``cuda:N``."""
+    batch_size: int = 32
+    """Clips per encoding batch."""
+    weights: str | None = None
+    """Explicit weights file; else the environment variable, then the cache."""
+    synthetic_bias: str = ""
+    """Synthetic backbone only: per-view score bias, e.g. ``az180=0.3,az000=-0.1``."""
+    synthetic_noise: float = 0.0
+    """Synthetic backbone only: standard deviation of the Gaussian score noise."""
+    synthetic_progress: str = "task"
+    """Synthetic backbone only: ``task`` (the task's ground-truth progress, CW10's oracle) or ``null`` (U(0, 1)
+    per segment, independent of the states: a VLM that knows nothing)."""
+
+    def validate(self) -> None:
+        positive(self, "batch_size")
+        at_most(self, 4096, "batch_size")
+        device_name(self)
+        non_negative(self, "synthetic_noise")
+        parse_view_bias(self.synthetic_bias)
+        if self.synthetic_progress not in SYNTHETIC_PROGRESS:
+            raise ConfigError(f"vlm.synthetic_progress must be one of {', '.join(SYNTHETIC_PROGRESS)}, "
+                              f"got {self.synthetic_progress!r}")
+        if self.backbone is not None:
+            check_backbone(self.backbone)
+
+
+def parse_view_bias(text: str) -> dict[str, float]:
+    """``"az180=0.3,az000=-0.1"`` -> ``{"az180": 0.3, "az000": -0.1}`` (synthetic backbone bias per view)."""
+    out: dict[str, float] = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        view, sep, value = item.partition("=")
+        try:
+            bias = float(value)
+        except ValueError:
+            bias = math.nan
+        if not sep or not view.strip() or not math.isfinite(bias):
+            raise ConfigError(f"vlm.synthetic_bias expects view=value pairs with finite values, e.g. "
+                              f"az180=0.3,az000=-0.1; got {item!r}")
+        out[view.strip()] = bias
+    return out
+
+
+def check_backbone(name: str) -> None:
+    """``vlm.backbone`` is registered (or a ``clip:<model>/<tag>``); else a ConfigError listing the valid names."""
+    from vlm.backbones import backbone_factory
+
+    try:
+        backbone_factory(name)
+    except (UnknownNameError, ValueError) as err:
+        raise ConfigError(f"vlm.backbone: {err}") from None
+
+
+@dataclass(frozen=True)
+class ObsConfig:
+    """What the agent observes: the task's state vector, optionally with a frozen image embedding appended."""
+
+    SECTION: ClassVar[str] = "obs"
+
+    visual: str = ""
+    """``<encoder>[:view]``: render the view (default: the rig's ``obs`` view, CW10 ``corner2``) every env step
+    and append the encoder's embedding to the state (``harness list encoders``: test, r3m-18/34/50,
+    clip:<model>/<tag>); empty: state only. Reward models keep seeing the state part only."""
+    weights: str | None = None
+    """Explicit weights file of the encoder; else its environment variable, then the cache."""
+    device: str = "auto"
+    """Torch device of the encoder: ``auto`` (cuda if available), ``cpu``, ``cuda`` or ``cuda:N``."""
+    width: int = 224
+    """Rendered frame width in pixels (R3M's input is 224; other sizes are resized by the encoder)."""
+    height: int = 224
+    """Rendered frame height in pixels."""
+
+    def validate(self) -> None:
+        positive(self, "width", "height")
+        at_most(self, 4096, "width", "height")
+        device_name(self)
+        if self.visual:
+            parse_visual(self.visual)
+
+    @property
+    def encoder(self) -> str:
+        """The encoder part of ``visual`` ('' when off)."""
+        return parse_visual(self.visual)[0] if self.visual else ""
+
+    @property
+    def view(self) -> str | None:
+        """The view part of ``visual`` (None: the task rig's default observation view)."""
+        return parse_visual(self.visual)[1] if self.visual else None
+
+
+def parse_visual(text: str) -> tuple[str, str | None]:
+    """``obs.visual`` -> (encoder, view or None), the encoder checked against the registry; else a ConfigError."""
+    from vlm.encoders import encoder_factory, split_visual
+
+    encoder, view = split_visual(text.strip())
+    if view is not None and not view.strip():
+        raise ConfigError(f"obs.visual={text!r}: empty view after ':'; write <encoder>[:view], e.g. r3m-50:corner2")
+    try:
+        encoder_factory(encoder)
+    except (UnknownNameError, ValueError) as err:
+        raise ConfigError(f"obs.visual={text!r}: {err}") from None
+    return encoder, view
+
+
+@dataclass(frozen=True)
+class LogConfig:
+    """Console and TensorBoard output."""
+
+    SECTION: ClassVar[str] = "log"
+
+    tensorboard: bool = True
+    """Write TensorBoard scalars under ``<run>/tb``."""
+    progress: bool = True
+    """Show a progress bar with steps/s and ETA."""

@@ -1,0 +1,1 @@
+"""The tests, one folder per top-level package (core, tasks, vlm, methods, runtime, harness, reports, benchmarks)."""
