@@ -26,13 +26,14 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import os
 import shlex
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from oracle_study import REDUCED, diagnostics, read_rows, report_argv
+from oracle_study import REDUCED, diagnostics, read_rows, report_argv, run_dirs
 
 GRID = "oracle-ladder"
 DEFAULT_OUT = str(Path.home() / "mvr-runs" / "oracle-ladder")
@@ -48,9 +49,8 @@ GPU_STEPS = 20_000
 GPU_FILTER = ("--tasks", "window-close", "--seeds", "0", "--methods", "task-only,mvr,oracle")
 
 
-def arm_name(run: Path) -> str:
-    """The arm letter of a run directory ``cw10/<task>/<method>/<variant+label>/seed<k>``."""
-    method, variant = run.parts[-3], run.parts[-2]
+def arm_name(method: str, variant: str) -> str:
+    """The arm letter of a run of ``method`` and ``variant`` (with its label; "-" for the method itself)."""
     if method == "task-only":
         return "B" if variant.startswith("sparse") else "A"
     if method == "oracle":
@@ -86,9 +86,8 @@ def mean_ci(x: list[float]) -> tuple[float, float]:
 def groups(out: str) -> dict[tuple[str, str, str], list[Path]]:
     """(task, arm letter, method/variant) -> its seed directories with an eval.csv."""
     g: dict[tuple[str, str, str], list[Path]] = {}
-    for ev in sorted(Path(out).glob("cw10/*/*/*/seed*/eval.csv")):
-        run = ev.parent
-        g.setdefault((run.parts[-4], arm_name(run), f"{run.parts[-3]}/{run.parts[-2]}"), []).append(run)
+    for task, method, variant, run in run_dirs(out, "eval.csv"):
+        g.setdefault((task, arm_name(method, variant), f"{method}/{variant}"), []).append(run)
     return g
 
 
@@ -149,8 +148,9 @@ def expert_rung(tasks: list[str], episodes: int) -> str:
     from tasks import get_task
     from tasks.metaworld.progress import ORACLES, REACH_WEIGHT, reach_progress
 
-    lines = ["| task | episodes | expert success | progress at step 1 | max progress | final progress | "
-             "goal term at first success | steps to first success |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| task | episodes | success at the final step | success at some step | progress at step 1 | "
+             "max progress | final progress | goal term at first success | steps to first success |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for name in tasks:
         spec = get_task("cw10", name)
         cls = "Sawyer" + "".join(p.capitalize() for p in name.split("-")) + "V3Policy"
@@ -180,7 +180,8 @@ def expert_rung(tasks: list[str], episodes: int) -> str:
         def m(x: list[float]) -> str:
             return f"{np.mean(x):.3f}" if x else "–"
 
-        lines.append(f"| {name} | {episodes} | {m(succ)} | {m(p1)} | {m(pmax)} | {m(pend)} | {m(gfirst)} | "
+        ever = [1.0] * len(tfirst) + [0.0] * (episodes - len(tfirst))
+        lines.append(f"| {name} | {episodes} | {m(succ)} | {m(ever)} | {m(p1)} | {m(pmax)} | {m(pend)} | {m(gfirst)} | "
                      f"{m(tfirst)} |")
     return "\n".join(lines) + "\n"
 
@@ -191,8 +192,9 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=100_000)
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--out", default=DEFAULT_OUT, help=f"run directories (default {DEFAULT_OUT})")
-    p.add_argument("--report-dir", default="reports/examples/oracle-ladder")
+    p.add_argument("--out", default=None, help=f"run directories (default {DEFAULT_OUT}; --gpu: that + '-gpu')")
+    p.add_argument("--report-dir", default=None,
+                   help="report folder (default reports/examples/oracle-ladder; --gpu: oracle-ladder-gpu)")
     p.add_argument("--tasks", default=None, help="run only these ladder tasks (comma list)")
     p.add_argument("--methods", default=None, help="run only these methods (task-only, oracle, mvr)")
     p.add_argument("--seeds", default=None, help="run only these seeds (e.g. 0-2)")
@@ -205,6 +207,9 @@ def main() -> int:
     p.add_argument("--print", action="store_true", help="print the harness commands and stop")
     p.add_argument("--report-only", action="store_true", help="only rebuild the report from existing runs")
     a = p.parse_args()
+    suffix = "-gpu" if a.gpu else ""  # the GPU version's runs have other settings: never the same folders
+    a.out = a.out or DEFAULT_OUT + suffix
+    a.report_dir = a.report_dir or f"reports/examples/oracle-ladder{suffix}"
     if a.experts:
         text = expert_rung(list(LADDER_TASKS), a.expert_episodes)
         Path(a.report_dir).mkdir(parents=True, exist_ok=True)
@@ -227,6 +232,8 @@ def main() -> int:
     if a.gpu:
         sets, steps = PAPER_AGENT, GPU_STEPS
         filters = filters or list(GPU_FILTER)
+        # several JAX processes share the one GPU: each takes memory as it needs it, not 75 % up front
+        os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
     sweep, report = sweep_argv(steps, a.workers, a.out, sets, filters), report_argv(a.out, a.report_dir)
     if a.print:
         print("harness " + shlex.join(sweep))

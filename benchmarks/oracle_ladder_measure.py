@@ -18,7 +18,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from oracle_study import read_rows
+from oracle_study import read_rows, run_dirs
 
 STAGES = (0.0, 0.25, 0.5, 0.75, 1.01)
 """Progress bins of the stage table: [0, 0.25), [0.25, 0.5), [0.5, 0.75), [0.75, 1]."""
@@ -78,7 +78,7 @@ def measure_run(run: Path, expert: tuple, random: tuple) -> dict[str, object]:
         within = [float(w * (r_e[ex_ids == i].max() - r_e[ex_ids == i].min())) for i in np.unique(ex_ids)]
         up = read_rows(run / "updates.csv")
         return {
-            "run": "/".join(run.parts[-4:]), "step": tr.step, "w": w,
+            "run": "/".join(run.parts[run.parts.index("cw10") + 1:]), "step": tr.step, "w": w,
             "spearman_f_progress": spearman(allf, allp), "spearman_r_progress": spearman(allr, allp),
             "w_r_expert": float(w * r_e.mean()), "w_r_random": float(w * r_r.mean()),
             "w_r_success_states": float(w * r_e[ex_succ > 0].mean()) if (ex_succ > 0).any() else float("nan"),
@@ -89,6 +89,28 @@ def measure_run(run: Path, expert: tuple, random: tuple) -> dict[str, object]:
         }
     finally:
         tr.close()
+
+
+def entropy_coefficients(out: str, tasks: list[str]) -> str:
+    """The final entropy coefficient alpha of every finished run's agent, by arm: the scale of the entropy bonus
+    (about alpha * |target entropy| = 4 alpha a step) the shaping has to stand out against."""
+    from harness.trained import load_trained
+
+    by_arm: dict[tuple[str, str], list[float]] = {}
+    for task, method, variant, run in run_dirs(out, "summary.json"):
+        if task not in tasks:
+            continue
+        tr = load_trained(run, log=lambda *_: None)
+        try:
+            st = getattr(tr.agent, "ent_coef_state", None)
+            if st is not None:
+                by_arm.setdefault((task, f"{method}/{variant}"), []).append(float(st.apply_fn({"params": st.params})))
+        finally:
+            tr.close()
+    lines = ["| task | method/variant | runs | alpha (mean) | alpha (min - max) |", "|---|---|---|---|---|"]
+    for (task, arm), a in sorted(by_arm.items()):
+        lines.append(f"| {task} | {arm} | {len(a)} | {np.mean(a):.4f} | {min(a):.4f} - {max(a):.4f} |")
+    return "\n".join(lines) + "\n"
 
 
 def measure(out: str, tasks: list[str], episodes: int = 5) -> str:
@@ -104,7 +126,7 @@ def measure(out: str, tasks: list[str], episodes: int = 5) -> str:
         return f"{x:.3f}" if isinstance(x, float) and np.isfinite(x) else ("–" if isinstance(x, float) else str(x))
 
     for task in tasks:
-        runs = sorted(p.parent for p in Path(out).glob(f"cw10/{task}/mvr/*/seed*/summary.json"))
+        runs = [run for t, method, _, run in run_dirs(out, "summary.json") if t == task and method == "mvr"]
         if not runs:
             continue
         expert = episodes_states(task, episodes, expert=True)
@@ -118,4 +140,5 @@ def measure(out: str, tasks: list[str], episodes: int = 5) -> str:
             for step, cf, cp, size, fresh in r["refits"]:  # type: ignore[union-attr]
                 refit_lines.append(f"| {r['run']} | {step} | {f(cf)} | {f(cp)} | {f(size)} | {f(fresh)} |")
     return ("Expert and random states: " + f"{episodes} episodes each (seeds 2000+), 500 steps.\n\n"
-            + "\n".join(lines) + "\n\nPer refit (updates.csv):\n\n" + "\n".join(refit_lines) + "\n")
+            + "\n".join(lines) + "\n\nPer refit (updates.csv):\n\n" + "\n".join(refit_lines)
+            + "\n\nEntropy coefficient of the final agents:\n\n" + entropy_coefficients(out, tasks))

@@ -56,6 +56,16 @@ def read_rows(path: Path) -> list[dict[str, float]]:
                 for r in csv.DictReader(fh)]
 
 
+def run_dirs(out: str, name: str = "meta.json") -> list[tuple[str, str, str, Path]]:
+    """(task, method, variant or "-", run dir) of every CW10 run under ``out`` holding ``name``: a run directory is
+    ``cw10/<task>/<method>/[<variant+label>/]seed<k>``."""
+    found = []
+    for f in sorted(Path(out).glob(f"cw10/**/seed*/{name}")):
+        parts = f.parent.relative_to(Path(out) / "cw10").parts
+        found.append((parts[0], parts[1], "/".join(parts[2:-1]) or "-", f.parent))
+    return found
+
+
 def diagnostics(out: str) -> str:
     """Per arm and task: success (final and over all evaluations), the final dense return (the eval env keeps
     MetaWorld's dense reward), wall time, and MVR's diagnostics averaged over its refits (updates.csv)."""
@@ -63,9 +73,8 @@ def diagnostics(out: str) -> str:
              "corr(f, return) | corr(f, success) | corr(psi, success) | |D_ref| | fresh abs r_VLM: first / last |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     groups: dict[tuple[str, str], list[Path]] = {}
-    for meta in sorted(Path(out).glob("cw10/*/*/*/seed*/meta.json")):
-        run = meta.parent
-        groups.setdefault((run.parts[-4], f"{run.parts[-3]}/{run.parts[-2]}"), []).append(run)
+    for task, method, variant, run in run_dirs(out):
+        groups.setdefault((task, f"{method}/{variant}"), []).append(run)
     for (task, arm), runs in sorted(groups.items()):
         final, every, ret, wall, cr, cf, cp, dref, first, last = [], [], [], [], [], [], [], [], [], []
         for run in runs:

@@ -115,6 +115,8 @@ def _ladder() -> tuple[Block, ...]:
                    _rung(task, seeds, "mvr", "sparse", sets=ORACLE_VLM,                                 # D, E
                          axes=(("vlm.synthetic_progress", ("task", "null")),)),
                    _rung(task, seeds[:3], "mvr", None, sets=ORACLE_VLM)]                                # F
+    # D at w = 1 (the scale C needs, if it does), window-close only
+    blocks.append(_rung("window-close", (0, 1, 2), "mvr", "sparse", axes=(("mvr.weight", (1.0,)),), sets=ORACLE_VLM))
     return tuple(blocks)
 
 
@@ -177,7 +179,7 @@ GRIDS: dict[str, Grid] = {g.name: g for g in (
          "no paper table: the harness's end-to-end check (benchmarks/oracle_study.py)", in_paper=False),
     Grid("oracle-ladder", "Where a known-good signal is lost: TQC-Dense (A), TQC-Sparse (B), sparse + w*progress "
          "straight from the oracle at w=0.1 and 1 (C), MVR-Sparse with the oracle (D) and the null VLM (E), MVR-Dense "
-         "with the oracle (F); window-close (5 seeds; F 3) and handle-press-side (3 seeds)", _ladder(),
+         "with the oracle (F); window-close (5 seeds; F and D at w=1: 3) and handle-press-side (3 seeds)", _ladder(),
          "no paper table: the harness's end-to-end check (benchmarks/oracle_ladder.py)", in_paper=False),
 )}
 """The paper's studies by name. ``--grid paper`` is their union (shared runs, e.g. MVR's, run once)."""

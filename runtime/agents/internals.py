@@ -1,5 +1,6 @@
 """The contract with the agent libraries: every private SB3/sb3-contrib/SBX attribute and behaviour the agents
-package (and the loop's callback) relies on, in one list, checked by tests/runtime/test_sb3_contract.py and `harness doctor`.
+package (and the loop's callback) relies on, in one list, checked by tests/runtime/test_sb3_contract.py and
+`harness doctor`.
 """
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ from typing import Any
 class LibraryInternal:
     """One private attribute or behaviour of SB3/sb3-contrib/SBX that this package relies on.
 
-    The pinned versions (pyproject.toml) are the ones these were checked on; tests/runtime/test_sb3_contract.py checks every
-    entry against the installed libraries, so an upgrade that renames or changes one fails there, not in results.
+    The pinned versions (pyproject.toml) are the ones these were checked on; tests/runtime/test_sb3_contract.py checks
+    every entry against the installed libraries, so an upgrade that renames or changes one fails there, not in results.
     """
 
     key: str
