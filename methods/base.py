@@ -262,8 +262,10 @@ class RewardMethod(ABC):
 
     def batch_reward(self, obs: np.ndarray, next_obs: np.ndarray, r_task: np.ndarray,
                      success: np.ndarray) -> np.ndarray:
-        """The reward of a sampled batch (``shape.sample_time``; a `BatchReward`), float32[B]."""
-        raise NotImplementedError(f"method {self.name!r} declares no sample-time reward (shape.sample_time)")
+        """The reward of a sampled batch (asked only with ``shape.sample_time``; a `BatchReward`), float32[B].
+
+        By default the task reward as stored; a method that declares ``sample_time`` computes its own here."""
+        return np.asarray(r_task, np.float32)
 
     @property
     def needs_physics(self) -> bool:
