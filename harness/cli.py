@@ -30,6 +30,7 @@ EPILOG = """examples:
   harness analyze runs/cw10/window-close/mvr/seed0 --episodes 100   # reward-quality tables, |r_VLM| decay
   harness inspect runs/cw10/window-close/mvr/seed0 --k 8             # top/bottom-ranked frames, D_ref strips
   harness config                                                        # every --set key with its default
+  harness probe --task window-close --method mvr --backbone synthetic   # a reward's signal, before any RL
   harness doctor                    # devices, GL, weights, assets and versions a run here would use; what is missing
 """
 
@@ -158,12 +159,14 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _add_optional_commands(sub: Any) -> None:
-    """The file commands (assets, weights) and doctor."""
+    """The file commands (assets, weights), doctor and probe."""
     from harness.doctor import add_doctor_cli
     from harness.files_cli import add_file_commands
+    from harness.probe.command import add_probe_cli
 
     add_file_commands(sub)
     add_doctor_cli(sub)
+    add_probe_cli(sub)
 
 
 RUN_FLAG_KEYS = (("method", "method"), ("variant", "variant"), ("suite", "suite"), ("task", "task"), ("seed", "seed"),

@@ -267,6 +267,11 @@ class RewardMethod(ABC):
         By default the task reward as stored; a method that declares ``sample_time`` computes its own here."""
         return np.asarray(r_task, np.float32)
 
+    def score_segments(self, segments: list[Segment]) -> np.ndarray:
+        """float32[N]: what the method reads from freshly scored segments, before anything it learns (ψ, the
+        video-text similarity, by default; VLM-RM: its goal-baseline reward). ``harness probe`` ranks by it."""
+        return np.array([s.score for s in segments], np.float32)
+
     @property
     def needs_physics(self) -> bool:
         """Whether episodes must carry recorded physics states (methods that film)."""

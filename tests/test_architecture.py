@@ -128,11 +128,15 @@ METHOD_WORDS = re.compile(r"\b(mvr|vlm[-_]rm|roboclip|furl)\b(?![-_]harness)")
 """Method names and config sections, lower case as code spells them (the project's own name excepted)."""
 
 
+CLI_HELP = ("harness/cli.py", "harness/probe/command.py")
+"""The command-line parsers, whose help texts give examples with real method names."""
+
+
 def test_the_runtime_names_no_method():
     """`runtime/` and `harness/` know methods only through their registrations (the CLI's help may give examples)."""
     hits = []
     for path in sorted(p for folder in ("runtime", "harness") for p in (ROOT / folder).rglob("*")):
-        if path.suffix not in (".py", ".toml", ".json", ".md") or path.name == "cli.py":
+        if path.suffix not in (".py", ".toml", ".json", ".md") or path.relative_to(ROOT).as_posix() in CLI_HELP:
             continue
         for n, line in enumerate(path.read_text().splitlines(), 1):
             if METHOD_WORDS.search(line):

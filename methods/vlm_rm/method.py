@@ -87,14 +87,18 @@ class VlmRm(RewardMethod):
     def on_segments(self, episode: Episode, segments: list[Segment]) -> None:
         if not segments:
             return
-        if self.clip_reward is None:
-            raise RuntimeError("VLM-RM has no prompt embeddings: call setup() or set_prompt_embeddings() first")
-        r = self.clip_reward(np.stack([s.embedding for s in segments]))
+        r = self.score_segments(segments)
         states = np.stack([s.states[0] for s in segments])  # one-frame segments: the filmed state
         self.data.add(states, r, np.array([s.episode_index for s in segments]))
         self._scored["r"].append(float(r.mean()))
         self._scored["ret"].append(episode.task_return)
         self._scored["succ"].append(float(episode.successes[-1]) if len(episode.successes) else 0.0)
+
+    def score_segments(self, segments: list[Segment]) -> np.ndarray:
+        """The goal-baseline CLIP reward of each filmed frame (what f is regressed on)."""
+        if self.clip_reward is None:
+            raise RuntimeError("VLM-RM has no prompt embeddings: call setup() or set_prompt_embeddings() first")
+        return np.asarray(self.clip_reward(np.stack([s.embedding for s in segments])), np.float32)
 
     # --- learning ---
     def update(self, step: int) -> UpdateReport | None:

@@ -1,0 +1,284 @@
+"""``harness probe``: the metrics by hand, probe sets (experts succeed, deterministic, cached, frames as live),
+the reference scorers' numbers, the command line and its errors, and a trained run's learned signals."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import tasks
+from harness.cli import main
+from harness.probe import policies
+from harness.probe.metrics import auroc, pair_agreement, pearson_r, ranks, spearman, view_spread
+from harness.probe.run import probe
+from harness.probe.scoring import ALL_VIEWS, STATES, episode_record, step_series
+from harness.probe.sets import (
+    RECIPES,
+    ProbeRecipe,
+    cache_path,
+    cw10_set,
+    generate,
+    humanoid_set,
+    load_set,
+    probe_set,
+    save_set,
+)
+from methods.base import Segment
+from runtime.config import RunConfig
+from runtime.segments import segment_frame_indices
+from runtime.video import VideoScorer
+from tests.runtime.test_scene import SIZE, TOL, FrameCatcher, LiveFrames
+
+SMALL = ProbeRecipe(experts=2, expert_tries=4, stops=(0.5,), stopped_seeds=1, noises=(1.5,), noisy_seeds=2,
+                    random=3, max_steps=150)
+"""9 episodes of 150 steps on window-close (its expert succeeds by step ~80)."""
+QUIET = {"log": lambda *_: None}
+
+
+def wc():
+    return tasks.get_task("cw10", "window-close")
+
+
+# ------------------------------------------------------------------------------------------ metrics by hand
+
+
+def test_ranks_and_spearman_by_hand():
+    np.testing.assert_array_equal(ranks(np.array([3.0, 1.0, 3.0, 2.0])), [3.5, 1.0, 3.5, 2.0])
+    assert spearman([1, 2, 3, 4], [10, 20, 30, 40]) == pytest.approx(1.0)
+    assert spearman([1, 2, 3, 4], [4, 3, 2, 1]) == pytest.approx(-1.0)
+    # ranks (1,2,3,4) against (1,3,2,4): 1 - 6*sum(d^2)/(n(n^2-1)) = 1 - 6*2/60 = 0.8
+    assert spearman([0.1, 0.2, 0.3, 0.4], [5.0, 7.0, 6.0, 9.0]) == pytest.approx(0.8)
+    assert spearman([1, math.nan, 3, 4, 5], [1, 2, 3, 4, 6]) == pytest.approx(1.0)  # the nan pair is dropped
+    assert math.isnan(spearman([1, 2], [1, 2])) and math.isnan(spearman([1, 1, 1], [1, 2, 3]))
+    assert pearson_r([1, 2, 3], [2, 4, 7]) == pytest.approx(np.corrcoef([1, 2, 3], [2, 4, 7])[0, 1])
+
+
+def test_auroc_by_hand():
+    # positives {0.35, 0.8} against negatives {0.1, 0.4}: 3 of 4 pairs ordered right
+    assert auroc([0.1, 0.4, 0.35, 0.8], [0, 0, 1, 1]) == pytest.approx(0.75)
+    assert auroc([0.5, 0.5], [0, 1]) == pytest.approx(0.5)  # a tie counts 1/2
+    assert auroc([0.0, 1.0, 2.0], [1, 0, 0]) == pytest.approx(0.0)
+    assert math.isnan(auroc([0.1, 0.2], [1, 1])) and math.isnan(auroc([0.1, 0.2], [0, 0]))
+
+
+def test_pair_agreement_and_view_spread_by_hand():
+    # truth 0, 1, 2; score 0, 2, 1: pairs (0,1) and (0,2) agree, (1,2) does not
+    assert pair_agreement([0.0, 2.0, 1.0], [0.0, 1.0, 2.0]) == pytest.approx(2 / 3)
+    assert pair_agreement([0.0, 0.0], [0.0, 1.0]) == pytest.approx(0.5)  # a tied score counts 1/2
+    assert math.isnan(pair_agreement([0.0, 1.0], [0.5, 0.51], min_gap=0.02))  # no pair apart by more than 0.02
+    assert view_spread({"a": 0.2, "b": 0.7, "c": math.nan}) == pytest.approx(0.5)
+    assert math.isnan(view_spread({"a": 0.2}))
+
+
+def test_step_series_spreads_each_segment_over_its_steps():
+    segs = [Segment(np.zeros((4, 1)), "v", np.zeros(2), 0.0, start=s) for s in (0, 2)]
+    x = step_series(segs, np.array([1.0, 3.0]), length=4, steps=8)
+    np.testing.assert_allclose(x[:6], [1, 1, 2, 2, 3, 3])  # overlap: the mean of both segments
+    assert np.isnan(x[6:]).all()  # no segment covers the tail
+    np.testing.assert_allclose(step_series(segs[:1], np.array([5.0]), length=0, steps=3), [5, 5, 5])  # whole episode
+
+
+# ------------------------------------------------------------------------------------------ probe sets
+
+
+@pytest.mark.slow
+def test_the_expert_succeeds_on_every_cw10_task():
+    recipe = ProbeRecipe(experts=1, expert_tries=3, stops=(), noises=(), random=0)
+    for task in tasks.suite_tasks("cw10"):
+        s = cw10_set(task, recipe)
+        experts = [e for e in s.episodes if e.behaviour == "expert"]
+        assert len(experts) == 1, (task.key, s.notes)
+        (e,) = experts
+        assert e.length == task.episode_steps and e.success and e.successes[-1] == 1.0, task.key
+        assert e.progress.max() > 0.9, task.key  # the oracle agrees: the goal was reached
+
+
+def test_the_scripted_expert_holds_after_its_first_success():
+    pol = policies.ExpertPolicy("window-close", np.random.default_rng(0))
+    obs = np.zeros(39)
+    assert pol(obs, False).shape == (4,)
+    a = pol(obs, True)
+    np.testing.assert_array_equal(a[:3], 0.0)  # no hand motion once succeeded, the gripper as last commanded
+    np.testing.assert_array_equal(pol(obs, False)[:3], 0.0)  # and it keeps holding
+    with pytest.raises(KeyError, match="no SawyerNoSuchTaskV3Policy"):
+        policies.scripted_expert("no-such-task")
+
+
+@pytest.fixture(scope="module")
+def small_set(tmp_path_factory):
+    root = tmp_path_factory.mktemp("probe-cache")
+    return probe_set(wc(), SMALL, root=root, **QUIET), root
+
+
+def test_a_probe_set_is_graded_deterministic_and_cached(small_set):
+    s, root = small_set
+    assert [e.behaviour for e in s.episodes] == ["expert", "expert", "stopped-0.50", "noisy-1.5", "noisy-1.5",
+                                                 "random", "random", "random"]
+    experts = [e for e in s.episodes if e.behaviour == "expert"]
+    stopped = next(e for e in s.episodes if e.kind == "stopped")
+    assert all(e.success for e in experts) and not stopped.success and not any(
+        e.success for e in s.episodes if e.kind == "random")
+    assert stopped.seed == experts[0].seed  # the same start, cut short
+    assert experts[0].mean_progress > stopped.mean_progress > max(e.mean_progress for e in s.episodes
+                                                                   if e.kind == "random")
+    again = generate(wc(), SMALL)
+    cached = load_set(cache_path(wc(), SMALL, root))
+    for a, b, c in zip(s.episodes, again.episodes, cached.episodes, strict=True):
+        for name in ("observations", "task_rewards", "successes", "progress", "physics", "final_observation"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+            np.testing.assert_array_equal(getattr(a, name), getattr(c, name))
+        assert a.scene.keys() == c.scene.keys() and all(np.array_equal(a.scene[k], c.scene[k]) for k in a.scene)
+        np.testing.assert_allclose(a.progress, wc().progress(a.observations), rtol=1e-6)
+    assert cached.recipe == SMALL and cached.env_version == wc().env_version
+
+
+def test_a_damaged_cache_file_is_played_again(tmp_path):
+    recipe = replace(SMALL, experts=1, stops=(), noises=(), random=0, max_steps=20)
+    path = cache_path(wc(), recipe, tmp_path)
+    path.parent.mkdir(parents=True)
+    path.write_bytes(b"not a zip file")
+    seen = []
+    s = probe_set(wc(), recipe, root=tmp_path, log=seen.append)
+    assert len(s.episodes) >= 1 and any("does not load" in m and "regenerating" in m for m in seen)
+    assert load_set(path).episodes[0].length == 20
+    assert cache_path(wc(), recipe, tmp_path) != cache_path(wc(), replace(recipe, seed=7), tmp_path)
+
+
+@pytest.mark.parametrize("suite,name", [("cw10", "window-close"), ("humanoid", "stand")])
+def test_probe_frames_equal_live_frames(suite, name, tmp_path):
+    """A probe episode re-rendered from its cached record is the live env's picture at every filmed step."""
+    task = tasks.get_task(suite, name)
+    lives: list[LiveFrames] = []
+
+    def wrap(env):
+        lives.append(LiveFrames(env, task))
+        return lives[-1]
+
+    recipe = (ProbeRecipe(experts=1, expert_tries=1, stops=(), noises=(), random=1, max_steps=9) if suite == "cw10"
+              else replace(RECIPES["humanoid"], passive=0, holds=1, noises=(), random=1, max_steps=9))
+    played = (cw10_set if suite == "cw10" else humanoid_set)(task, recipe, wrap=wrap)
+    save_set(played, tmp_path / "set.npz")
+    cached = load_set(tmp_path / "set.npz")
+    env = task.make_env(0)
+    model = task.handles(env)[0]
+    cfg = RunConfig()
+    cfg = replace(cfg, render=replace(cfg.render, width=SIZE, height=SIZE))
+    views = task.camera_rig.mvr_views()[:2]
+    scorer = VideoScorer(cfg, task, "synthetic", model, length=4, stride=2, align="start")
+    catcher = FrameCatcher(2)
+    scorer.backbone, scorer.text = catcher, None  # type: ignore[assignment]
+    try:
+        assert len(cached.episodes) == len(lives) == 2
+        for i, (ep, live) in enumerate(zip(cached.episodes, lives, strict=True)):
+            catcher.clips.clear()
+            scorer.score_episode(episode_record(ep, i), views)
+            _, idx = segment_frame_indices(ep.length, 4, 2, 2, "start")
+            for view, clips in zip(views, catcher.clips, strict=True):
+                want = np.stack([[live.episodes[0][int(t)][view] for t in row] for row in idx])
+                assert np.abs(clips.astype(int) - want.astype(int)).max() <= TOL, (task.key, ep.behaviour, view)
+    finally:
+        scorer.close()
+        env.close()
+        for live in lives:
+            live.close()
+
+
+# ------------------------------------------------------------------------------------------ the reference scorers
+
+
+def _row(result, signal="ψ", view=ALL_VIEWS):
+    return next(r for r in result.rows if r.signal == signal and r.view == view)
+
+
+def test_the_oracle_ranks_like_progress_and_the_null_scorer_does_not(small_set):
+    _, root = small_set
+    oracle = probe(tasks=["window-close"], backbone="synthetic", recipe=SMALL, cache=root, workers=1, **QUIET)
+    row = _row(oracle)
+    assert row.episodes == 8 and row.successes >= 2
+    assert row.auroc >= 0.95 and row.spearman_progress >= 0.9 and row.pairs >= 0.9 and row.step_corr > 0.9
+    assert row.view_spread == pytest.approx(0.0)
+    nulls = [_row(probe(tasks=["window-close"], backbone="synthetic", recipe=SMALL, cache=root, workers=1,
+                        sets={"seed": s, "vlm.synthetic_progress": "null"}, **QUIET)) for s in range(20)]
+    assert abs(np.mean([r.auroc for r in nulls]) - 0.5) <= 0.1
+    assert abs(np.mean([r.spearman_progress for r in nulls])) <= 0.15
+
+
+def test_a_view_bias_shows_as_the_spread_of_the_views(small_set):
+    _, root = small_set
+    res = probe(tasks=["window-close"], backbone="synthetic", recipe=SMALL, cache=root, workers=1,
+                sets={"vlm.synthetic_bias": "az000=0.3,az090=-0.2"}, **QUIET)
+    views = {r.view: r.mean_score for r in res.rows if r.view != ALL_VIEWS}
+    assert views["az000"] - views["az180"] == pytest.approx(0.3, abs=1e-5)
+    assert views["az090"] - views["az180"] == pytest.approx(-0.2, abs=1e-5)
+    assert _row(res).view_spread == pytest.approx(0.5, abs=1e-5)
+
+
+def test_roboclip_scores_each_episode_once_and_vlm_rm_through_its_own_reward(small_set):
+    _, root = small_set
+    rc = probe(tasks=["window-close"], method="roboclip", backbone="synthetic", recipe=SMALL, cache=root, workers=1,
+               **QUIET)
+    sig = rc.tasks[0].signals[0]
+    assert all(np.ptp(s) == 0 and np.isfinite(s).all() for s in sig.step_scores)  # one clip spans each episode
+    vr = probe(tasks=["window-close"], method="vlm-rm", backbone="synthetic", recipe=SMALL, cache=root, workers=1,
+               **QUIET)
+    (view,) = {r.view for r in vr.rows}
+    sig = vr.tasks[0].signals[0]
+    steps = sig.step_scores[0]  # vlm_rm.frame_stride 8: a frame every 8 steps, nothing between
+    assert np.isfinite(steps[::8]).all() and np.isnan(steps[np.arange(len(steps)) % 8 > 0]).all()
+    assert _row(vr, view=view).spearman_progress > 0.9
+
+
+# ------------------------------------------------------------------------------------------ the command line
+
+
+def test_the_cli_prints_the_table_and_writes_the_files(small_set, capsys, tmp_path, monkeypatch):
+    _, root = small_set
+    monkeypatch.setitem(RECIPES, "cw10", SMALL)
+    out = tmp_path / "out"
+    assert main(["probe", "--suite", "cw10", "--task", "window-close", "--method", "mvr", "--backbone", "synthetic",
+                 "--cache", str(root), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "| cw10/window-close | ψ | all views | 8 |" in text and "AUROC(success) 1.000" in text
+    names = {p.name for p in out.iterdir()}
+    assert {"probe.md", "probe.tex", "probe.csv", "probe.json", "summary.txt", "probe_sets.md",
+            "cw10_window-close.png"} <= names
+    assert "\\toprule" in (out / "probe.tex").read_text()
+
+
+@pytest.mark.parametrize("argv,match", [
+    (["--task", "window-close", "--views", "az000,nope"], "unknown view 'nope' for cw10/window-close"),
+    (["--task", "window-close", "--method", "task-only"], "films nothing.*methods that film: .*mvr"),
+    (["--task", "no-such-task"], "no-such-task"),
+    (["--checkpoint", "/nonexistent/run", "--prompt", "a robot"], "--prompt with --checkpoint"),
+])
+def test_bad_input_is_one_line(argv, match, capsys, small_set, monkeypatch):
+    _, root = small_set
+    monkeypatch.setitem(RECIPES, "cw10", SMALL)
+    assert main(["probe", "--backbone", "synthetic", "--cache", str(root), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    import re
+
+    assert re.search(match, err), err
+
+
+# ------------------------------------------------------------------------------------------ a trained run
+
+
+@pytest.mark.slow
+def test_a_trained_run_adds_its_learned_signals(small_set, tmp_path):
+    from runtime.config import resolve_config
+    from runtime.training import train
+    from tests.harness.test_analysis import RUN
+
+    _, root = small_set
+    run = train(resolve_config({**RUN, "out": str(tmp_path)}), **QUIET).path
+    res = probe(checkpoint=run, recipe=SMALL, cache=root, **QUIET)
+    signals = {(r.signal, r.view) for r in res.rows}
+    assert {("f", STATES), ("r_VLM", STATES), ("ψ", ALL_VIEWS)} <= signals
+    assert "at step 2,000" in res.what
+    with pytest.raises(Exception, match="is a run of cw10/window-close"):
+        probe(checkpoint=run, tasks=["hammer"], recipe=SMALL, cache=root, **QUIET)
