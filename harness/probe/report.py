@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import textwrap
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -97,7 +98,7 @@ def plot_task(probe: ProbeSet, signals: Sequence[Signal], path: Path, title: str
     import matplotlib.pyplot as plt
 
     names = list(dict.fromkeys(s.name for s in signals))
-    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(names), figsize=(max(6.0, 4.2 * len(names)), 3.8), squeeze=False)
     progress = np.array([e.mean_progress for e in probe.episodes])
     success = np.array([e.success for e in probe.episodes])
     for ax, name in zip(axes[0], names, strict=True):
@@ -109,7 +110,7 @@ def plot_task(probe: ProbeSet, signals: Sequence[Signal], path: Path, title: str
         ax.set_xlabel("episode mean progress (oracle)")
         ax.set_ylabel(f"episode score {name}")
         ax.legend(fontsize=7, loc="best")
-    fig.suptitle(f"{title} (filled: success)", fontsize=9)
+    fig.suptitle(textwrap.fill(f"{title} (filled: success)", 90), fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
