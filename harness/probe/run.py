@@ -141,7 +141,9 @@ def probe(*, suite: str = "cw10", tasks: Sequence[str] | None = None, method: st
         if m.filming is None:
             raise ConfigError(f"method {cfg.method!r} films nothing, so it has no video signal to probe; methods "
                               f"that film: {', '.join(filming_methods())}")
-        scorer = VideoScorer.filming(cfg, task, m.filming, compiled_model(task))
+        scorer = VideoScorer.filming(cfg, task, m.filming, None)
+        if scorer.backbone.needs_frames:  # the model is only for rendering; building it costs an env (~0.7 s)
+            scorer.model = compiled_model(task)
         try:
             m.setup(scorer.backbone.encode_text)
             result.what = f"{cfg.method} ({scorer.backbone.display_name})"

@@ -282,3 +282,45 @@ def test_a_trained_run_adds_its_learned_signals(small_set, tmp_path):
     assert "at step 2,000" in res.what
     with pytest.raises(Exception, match="is a run of cw10/window-close"):
         probe(checkpoint=run, tasks=["hammer"], recipe=SMALL, cache=root, **QUIET)
+
+
+class BrightnessBackbone:
+    """A frame-reading stand-in for a video VLM: a clip's score is its mean pixel value (so frames must exist)."""
+
+    is_synthetic = False
+    needs_frames = True
+    frames_per_clip = 2
+    display_name = "brightness (test stand-in)"
+
+    def __init__(self, **_: object) -> None:
+        pass
+
+    def prompt_embedding(self, prompt: str) -> np.ndarray:
+        return np.ones(2, np.float32)
+
+    def encode_text(self, texts: list[str]) -> np.ndarray:
+        return np.ones((len(texts), 2), np.float32)
+
+    def encode_video(self, frames: np.ndarray) -> np.ndarray:
+        m = frames.reshape(len(frames), -1).mean(axis=1) / 255.0
+        return np.stack([m, 1 - m], axis=1).astype(np.float32)
+
+    def similarity(self, emb: np.ndarray, text: object) -> np.ndarray:
+        return emb[:, 0]
+
+    def state_dict(self) -> dict:
+        return {}
+
+
+def test_a_frame_reading_backbone_renders_the_probe_episodes(small_set, monkeypatch):
+    """With a backbone that reads frames the scorer gets the task's model and renders each clip's frames."""
+    import runtime.video
+
+    _, root = small_set
+    monkeypatch.setattr(runtime.video, "make_backbone", lambda name, **kw: BrightnessBackbone())
+    res = probe(tasks=["window-close"], backbone="viclip-b", recipe=SMALL, cache=root, workers=1,
+                sets={"render.width": 32, "render.height": 32}, **QUIET)
+    t = res.tasks[0]
+    assert t.frames == 8 * 4 * 2 * 2  # 8 episodes x 4 views x 2 segments of 64 steps x 2 frames
+    assert t.clips == 8 * 4 * 2
+    assert all(np.isfinite(s.episode_scores).all() and (s.episode_scores > 0).all() for s in t.signals)
