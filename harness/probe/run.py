@@ -50,7 +50,7 @@ class ProbeResult:
     what: str
     """``method (backbone)`` as the summary names it."""
     tasks: list[TaskProbe] = field(default_factory=list)
-    seconds: dict[str, float] = field(default_factory=dict)
+    seconds: dict[str, float] = field(default_factory=lambda: {"sets": 0.0, "scoring": 0.0})
     """Wall-clock seconds of ``sets`` (play or load) and ``scoring``."""
 
     @property
@@ -135,7 +135,6 @@ def probe(*, suite: str = "cw10", tasks: Sequence[str] | None = None, method: st
     prepare_sets([t for _, t in cfgs], cfgs[0][0].env, recipe, cache, refresh,
                  workers if workers is not None else min(len(cfgs), os.cpu_count() or 1), log)
     result = ProbeResult("")
-    result.seconds = {"sets": 0.0, "scoring": 0.0}
     for cfg, task in cfgs:
         m = build_method(cfg, task)
         if m.filming is None:
@@ -176,8 +175,8 @@ def _probe_task(task: TaskSpec, method: Any, scorer: VideoScorer, views: Sequenc
         signals += extra(probe_)
     rows = measure_all(probe_, signals)
     t2 = time.perf_counter()
-    result.seconds["sets"] = result.seconds.get("sets", 0.0) + t1 - t0
-    result.seconds["scoring"] = result.seconds.get("scoring", 0.0) + t2 - t1
+    result.seconds["sets"] += t1 - t0
+    result.seconds["scoring"] += t2 - t1
     log(f"[probe] {task.key}: {len(probe_.episodes)} episodes x {len(chosen)} view(s) scored in {t2 - t1:.1f} s")
     return TaskProbe(probe_, signals, rows, t2 - t0, scorer.frames_rendered - frames0,
                      scorer.clips_encoded - clips0)
