@@ -143,8 +143,7 @@ def expert_rung(tasks: list[str], episodes: int) -> str:
     window's handle where the model left it (closed, d = 0.01 m) and the opened window only from the first step
     on, so its reset state reads as 80 % progress. The goal term (progress without the reach term) is what must
     reach 1 at success."""
-    import metaworld.policies as policies
-
+    from harness.probe.policies import scripted_expert
     from tasks import get_task
     from tasks.metaworld.progress import ORACLES, REACH_WEIGHT, reach_progress
 
@@ -153,8 +152,7 @@ def expert_rung(tasks: list[str], episodes: int) -> str:
              "|---|---|---|---|---|---|---|---|---|"]
     for name in tasks:
         spec = get_task("cw10", name)
-        cls = "Sawyer" + "".join(p.capitalize() for p in name.split("-")) + "V3Policy"
-        policy = getattr(policies, cls)()
+        policy = scripted_expert(name)
         succ, p1, pmax, pend, gfirst, tfirst = [], [], [], [], [], []
         for ep in range(episodes):
             env = spec.make_env(1000 + ep)

@@ -26,12 +26,11 @@ STAGES = (0.0, 0.25, 0.5, 0.75, 1.01)
 
 def episodes_states(task: str, episodes: int, expert: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(states float32[N, 39], episode index int[N], success float[N]) of expert or random episodes."""
-    import metaworld.policies as policies
-
+    from harness.probe.policies import scripted_expert
     from tasks import get_task
 
     spec = get_task("cw10", task)
-    policy = getattr(policies, "Sawyer" + "".join(p.capitalize() for p in task.split("-")) + "V3Policy")()
+    policy = scripted_expert(task)
     rng = np.random.default_rng(7)
     xs, ids, succ = [], [], []
     for ep in range(episodes):

@@ -12,6 +12,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from methods.common import pearson
+
 
 def _finite_pairs(x: Sequence[float], y: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
     a, b = np.asarray(x, np.float64), np.asarray(y, np.float64)
@@ -35,10 +37,7 @@ def ranks(x: np.ndarray) -> np.ndarray:
 def pearson_r(x: Sequence[float], y: Sequence[float]) -> float:
     """Pearson's r over the finite pairs (nan: fewer than 3 pairs or a constant series)."""
     a, b = _finite_pairs(x, y)
-    if len(a) < 3 or np.ptp(a) == 0 or np.ptp(b) == 0:
-        return math.nan
-    a, b = a - a.mean(), b - b.mean()
-    return float(np.dot(a, b) / math.sqrt(np.dot(a, a) * np.dot(b, b)))
+    return pearson(list(a), list(b))
 
 
 def spearman(x: Sequence[float], y: Sequence[float]) -> float:
