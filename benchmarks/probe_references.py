@@ -5,8 +5,9 @@ A user's real-VLM numbers (``harness probe --method mvr --backbone viclip-l``) s
 - **oracle**: the synthetic instrument scoring the task's ground-truth progress (no noise): the ceiling;
 - **null**: the synthetic instrument drawing U(0, 1) per segment (no task knowledge), 20 seeds, mean ± sd: the
   floor (AUROC ≈ 0.5, Spearman ≈ 0);
-- **biased**: the oracle plus a per-view bias (az000 +0.3, az090 -0.2) and noise 0.05: ranking within a view
-  survives, the spread of the views' means is the bias MVR's relevance model exists to remove.
+- **biased**: the oracle plus a per-view bias (az000 +0.012, az090 -0.008) and noise 0.002, in the instrument's
+  cosine units (0.20 + 0.04 * progress: the earlier 0.3, -0.2 and 0.05 on its 0..1 scale): ranking within a view
+  survives, the spread of the views' means (0.020) is the bias MVR's relevance model exists to remove.
 
 All through MVR's reward path (64-step segments from the four azimuth views). Writes
 ``reports/examples/probe/`` (``references.{md,tex,csv}``, ``probe_sets.{md,csv}``) and prints the tables:
@@ -34,7 +35,7 @@ from harness.probe.scoring import ALL_VIEWS  # noqa: E402
 from reports.tabular import SimpleTable  # noqa: E402
 from runtime.runs.io import atomic_write_text  # noqa: E402
 
-SCORERS = {"oracle": {}, "biased": {"vlm.synthetic_bias": "az000=0.3,az090=-0.2", "vlm.synthetic_noise": 0.05}}
+SCORERS = {"oracle": {}, "biased": {"vlm.synthetic_bias": "az000=0.012,az090=-0.008", "vlm.synthetic_noise": 0.002}}
 NULL = {"vlm.synthetic_progress": "null"}
 METRICS = ("spearman_progress", "spearman_return", "auroc", "pairs", "step_corr", "view_spread")
 TITLES = ("Spearman (progress)", "Spearman (return)", "AUROC (success)", "pairs like progress", "per-step r",
@@ -71,11 +72,11 @@ def main() -> int:
     seconds: dict[str, float] = {}
     for suite in a.suites.split(","):
         t0 = time.perf_counter()
-        runs = {name: [probe(suite=suite, backbone="synthetic", sets=s, workers=a.workers, log=_quiet)]
+        runs = {name: [probe(suite=suite, backbone="synthetic", sets=s, workers=a.workers, log=_quiet, fit=False)]
                 for name, s in SCORERS.items()}
         sets += [t.probe for t in runs["oracle"][0].tasks]
         runs["null"] = [probe(suite=suite, backbone="synthetic", sets={**NULL, "seed": k}, workers=a.workers,
-                              log=_quiet) for k in range(a.null_seeds)]
+                              fit=False, log=_quiet) for k in range(a.null_seeds)]
         seconds[suite] = time.perf_counter() - t0
         for name in ("oracle", "null", "biased"):
             per = [headline(r) for r in runs[name]]

@@ -87,11 +87,11 @@ def main() -> int:
         cache = Path(tmp)
         t0 = time.perf_counter()
         cold = probe(suite="cw10", method="mvr", backbone="synthetic", cache=cache, workers=a.workers,
-                     log=lambda _: None)
+                     log=lambda _: None, fit=False)
         t_cold = time.perf_counter() - t0
         t0 = time.perf_counter()
         warm = probe(suite="cw10", method="mvr", backbone="synthetic", cache=cache, workers=a.workers,
-                     log=lambda _: None)
+                     log=lambda _: None, fit=False)
         t_warm = time.perf_counter() - t0
         assert [r.auroc for r in cold.rows] == [r.auroc for r in warm.rows]
         frames, t_render = render_rate(a.render_task, cache)

@@ -82,12 +82,21 @@ the only difference between the two columns (``simba-tqc`` would change the lear
 ORACLE_TASKS = ("window-close", "handle-press-side")
 """CW10 tasks of the oracle study (grid ``oracle``): two that sparse TQC does not learn in 10^5 steps."""
 ORACLE_SEEDS = (0, 1, 2)
-ORACLE_VLM = (("vlm.backbone", "synthetic"), ("vlm.synthetic_bias", "az000=0.3"), ("vlm.synthetic_noise", 0.05))
-"""The oracle study's VLM: the synthetic instrument, a 0.3 score bias on one view (az000), noise 0.05."""
+UNIT_INSTRUMENT = (("vlm.synthetic_offset", 0.0), ("vlm.synthetic_span", 1.0), ("vlm.synthetic_clip_angle", 0.0))
+"""The synthetic instrument in its earlier units: scores 0..1 (plus the bias), not a real VLM's cosine range."""
+PAPER_LITERAL_MVR = (("mvr.temperature", 1.0), ("mvr.score_scale", 1.0), ("mvr.reward_clip", 0.0),
+                     ("mvr.min_updates", 0))
+"""MVR at the paper-literal calibration (MVR's ``paper-literal`` variant's values but the epoch cap, which the
+studies set themselves)."""
+ORACLE_VLM = (("vlm.backbone", "synthetic"), ("vlm.synthetic_bias", "az000=0.3"), ("vlm.synthetic_noise", 0.05),
+              *UNIT_INSTRUMENT)
+"""The oracle study's and the first ladder's VLM: the synthetic instrument in its 0..1 units, a 0.3 score bias on
+one view (az000), noise 0.05. Those studies ran MVR at the paper-literal calibration (`PAPER_LITERAL_MVR`); both
+sets reproduce their recorded runs (same run ids: `runtime.runs.IDENTITY_DEFAULTS`)."""
 
 
 def _oracle(method: str, variant: str, axes: tuple[tuple[str, tuple[Any, ...]], ...] = ()) -> Block:
-    sets = ORACLE_VLM if method != "task-only" else ()
+    sets = (*ORACLE_VLM, *PAPER_LITERAL_MVR) if method != "task-only" else ()
     return Block(suites=("cw10",), tasks=ORACLE_TASKS, methods=(method,), variants=(variant,), axes=axes,
                  seeds=ORACLE_SEEDS, sets=sets)
 
@@ -106,17 +115,21 @@ def _rung(task: str, seeds: tuple[int, ...], method: str, variant: str | None,
                  sets=sets)
 
 
+LADDER_MVR = (*ORACLE_VLM, *PAPER_LITERAL_MVR)
+"""The first ladder's MVR arms: the 0..1 instrument and the paper-literal calibration (as recorded)."""
+
+
 def _ladder() -> tuple[Block, ...]:
     """Arms A-F of the oracle ladder per task (F, MVR-Dense with the oracle, on 3 seeds everywhere)."""
     blocks: list[Block] = []
     for task, seeds in LADDER_TASKS.items():
         blocks += [_rung(task, seeds, "task-only", None), _rung(task, seeds, "task-only", "sparse"),  # A, B
                    _rung(task, seeds, "oracle", "sparse", axes=(("oracle.weight", LADDER_WEIGHTS),)),  # C
-                   _rung(task, seeds, "mvr", "sparse", sets=ORACLE_VLM,                                 # D, E
+                   _rung(task, seeds, "mvr", "sparse", sets=LADDER_MVR,                                 # D, E
                          axes=(("vlm.synthetic_progress", ("task", "null")),)),
-                   _rung(task, seeds[:3], "mvr", None, sets=ORACLE_VLM)]                                # F
+                   _rung(task, seeds[:3], "mvr", None, sets=LADDER_MVR)]                                # F
     # D at w = 1 (the scale C needs, if it does), window-close only
-    blocks.append(_rung("window-close", (0, 1, 2), "mvr", "sparse", axes=(("mvr.weight", (1.0,)),), sets=ORACLE_VLM))
+    blocks.append(_rung("window-close", (0, 1, 2), "mvr", "sparse", axes=(("mvr.weight", (1.0,)),), sets=LADDER_MVR))
     return tuple(blocks)
 
 

@@ -21,7 +21,7 @@ from methods.base import (
     UpdateReport,
 )
 from methods.furl import Furl, FurlConfig
-from methods.mvr import MVR, MVR_VARIANTS, MvrConfig
+from methods.mvr import MVR, MVR_PRESETS, MVR_VARIANTS, MvrConfig
 from methods.oracle import ORACLE_VARIANTS, OracleConfig, OracleProgress
 from methods.roboclip import ROBOCLIP_VARIANTS, RoboClip, RoboclipConfig, roboclip_agent
 from methods.task_only import TaskOnly
@@ -30,7 +30,7 @@ from methods.vlm_rm import VLM_RM_VARIANTS, VlmRm, VlmRmConfig
 METHODS = MethodRegistry()
 
 # Registration order is the column order of report tables (the paper's: MVR first).
-METHODS.register("mvr", MVR, config=MvrConfig, title="MVR", variants=MVR_VARIANTS,
+METHODS.register("mvr", MVR, config=MvrConfig, title="MVR", variants=MVR_VARIANTS, presets=MVR_PRESETS,
                  description="MVR: state relevance from multi-view video comparisons, r = r_task + w*r_VLM")
 METHODS.register("task-only", TaskOnly, title="TQC", variants=("sparse",),
                  description="TQC/SAC on the task reward only (no VLM, no rendering)")

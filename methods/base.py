@@ -325,6 +325,13 @@ class MethodInfo:
     """Which agent a variant trains when not the run's ``agent.name`` (RoboCLIP original: PPO)."""
     order: int = 0
     """Registration order: the column order of report tables."""
+    presets: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Variant -> the config values it sets (dotted keys), applied after the agent preset and before the budget
+    preset, the config file and ``--set``, so config.json records what the variant ran with."""
+
+    def preset(self, variant: str | None) -> dict[str, Any]:
+        """The config values ``variant`` sets ({} for none)."""
+        return dict(self.presets.get(variant, {})) if variant is not None else {}
 
     @property
     def section(self) -> str | None:
@@ -350,11 +357,16 @@ class MethodRegistry(Registry[MethodInfo]):
 
     def register(self, name: str, cls: type[RewardMethod], description: str = "", *,  # type: ignore[override]
                  config: type | None = None, variants: tuple[str, ...] = (), title: str = "",
-                 agent: AgentRule | None = None) -> MethodInfo:
-        """Register a method with its config section, variants, report title and agent rule."""
+                 agent: AgentRule | None = None, presets: dict[str, dict[str, Any]] | None = None) -> MethodInfo:
+        """Register a method with its config section, variants (and the config values some of them set), report
+        title and agent rule."""
         if config is not None and not getattr(config, "SECTION", ""):
             raise ValueError(f"method {name!r}: config class {config.__name__} needs a SECTION class variable")
-        info = MethodInfo(name, cls, config, tuple(variants), title or name, description, agent, order=len(self))
+        unknown = sorted(set(presets or {}) - set(variants))
+        if unknown:
+            raise ValueError(f"method {name!r}: presets for {unknown}, which are not among its variants {variants}")
+        info = MethodInfo(name, cls, config, tuple(variants), title or name, description, agent, order=len(self),
+                          presets={k: dict(v) for k, v in (presets or {}).items()})
         super().register(name, info, description)
         return info
 

@@ -200,17 +200,45 @@ def _loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 
 
 def fit_regression(model: StateModel, optimizer: torch.optim.Optimizer, data: RegressionData, s: StateModelFit,
-                   rng: np.random.Generator) -> dict[str, float]:
-    """MSE fit of ``model`` to the data's targets, early-stopped on held-out groups; keeps the best weights."""
+                   rng: np.random.Generator, standardize: bool = False, fresh: bool = True) -> dict[str, float]:
+    """MSE fit of ``model`` to the data's targets, early-stopped on held-out groups; keeps the best weights.
+
+    ``standardize``: fit the targets' z-scores (training split's mean and sd per output) and fold the affine map
+    back into the last layer, so the model still predicts in the targets' units. A real VLM's scores differ by a
+    few hundredths: fitted raw, early stopping ends the fit once the mean is learnt, before the differences are
+    (VLM-RM's state model at a real CLIP's range; `benchmarks/probe_amplitude.py`). Not for normalised outputs.
+    ``fresh``: the model was never fitted, so its initial weights are used as z-space weights (a fitted model is
+    first mapped into the new z-space, the same function, so a refit continues from it)."""
     with one_torch_thread():
-        return _fit_regression(model, optimizer, data, s, rng)
+        return _fit_regression(model, optimizer, data, s, rng, standardize and not model.normalize, fresh)
+
+
+def _last_linear(model: StateModel) -> nn.Linear:
+    return next(m for m in reversed(model.net) if isinstance(m, nn.Linear))
+
+
+@torch.no_grad()
+def _affine_output(model: StateModel, scale: torch.Tensor, shift: torch.Tensor) -> None:
+    """Replace the model's output y by scale * y + shift (per output), in its last layer's weights."""
+    last = _last_linear(model)
+    last.weight.mul_(scale[:, None])
+    last.bias.mul_(scale).add_(shift)
 
 
 def _fit_regression(model: StateModel, optimizer: torch.optim.Optimizer, data: RegressionData, s: StateModelFit,
-                    rng: np.random.Generator) -> dict[str, float]:
+                    rng: np.random.Generator, standardize: bool = False, fresh: bool = True) -> dict[str, float]:
     assert data.states is not None and data.targets is not None
     train_idx, val_idx = data.split(s.val_fraction, rng)
     x_all, y_all = torch.from_numpy(data.states), torch.from_numpy(data.targets)
+    mu = torch.zeros(y_all.shape[1:] or (1,))
+    sd = torch.ones_like(mu)
+    if standardize and len(train_idx):
+        y_train = y_all[torch.from_numpy(train_idx)].double()
+        mu = y_train.mean(0).float()
+        sd = y_train.std(0, unbiased=False).clamp_min(1e-8).float()
+        y_all = (y_all - mu) / sd
+        if not fresh:
+            _affine_output(model, 1.0 / sd, -mu / sd)  # the same function, now predicting z-scores
     x_val, y_val = x_all[torch.from_numpy(val_idx)], y_all[torch.from_numpy(val_idx)]
     best = (float("inf"), copy.deepcopy(model.state_dict()), 0)
     bad, epoch, train_loss = 0, 0, float("nan")
@@ -239,11 +267,14 @@ def _fit_regression(model: StateModel, optimizer: torch.optim.Optimizer, data: R
                 break
     if len(val_idx):
         model.load_state_dict(best[1])
+    if standardize:
+        _affine_output(model, sd, mu)  # back to the targets' units
     model.train(False)
+    units = float((sd**2).mean())  # MSEs reported in the targets' units
     out = {"epochs": float(epoch), "train_rows": float(len(train_idx)), "val_rows": float(len(val_idx)),
-           "train_mse": train_loss}
+           "train_mse": train_loss * units}
     if len(val_idx):
-        out.update(val_mse=best[0], best_epoch=float(best[2]))
+        out.update(val_mse=best[0] * units, best_epoch=float(best[2]))
     return out
 
 

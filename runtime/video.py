@@ -36,8 +36,10 @@ class VideoScorer:
         self.length, self.stride, self.align = length, stride, align
         options = dict(options or {})
         if backbone == "synthetic":  # the synthetic instrument takes only its own options
-            options = {"view_bias": parse_view_bias(cfg.vlm.synthetic_bias), "noise": cfg.vlm.synthetic_noise,
-                       "seed": cfg.seed, "null": cfg.vlm.synthetic_progress == "null"}
+            v = cfg.vlm
+            options = {"view_bias": parse_view_bias(v.synthetic_bias), "noise": v.synthetic_noise, "seed": cfg.seed,
+                       "null": v.synthetic_progress == "null", "offset": v.synthetic_offset,
+                       "scale": v.synthetic_span, "clip_angle": v.synthetic_clip_angle}
         self.backbone = make_backbone(backbone, device=cfg.vlm.device, batch_size=cfg.vlm.batch_size,
                                       weights=cfg.vlm.weights, task=task, **options)
         self.text = None if self.backbone.is_synthetic else self.backbone.prompt_embedding(task.prompt)

@@ -48,6 +48,9 @@ def add_probe_cli(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--cache", default=None, help="probe-set cache folder (default $MVR_HARNESS_CACHE/probe)")
     p.add_argument("--refresh", action="store_true", help="play the probe sets again instead of reading the cache")
     p.add_argument("--workers", type=int, default=None, help="processes that play missing probe sets (default: cores)")
+    p.add_argument("--no-fit", dest="fit", action="store_false",
+                   help="skip fitting the method's reward on the probe set for its amplitude (MVR at the code's "
+                        "calibration fits 10^4 updates: minutes on a CPU)")
     p.set_defaults(handler=run_probe_cli)
     return p
 
@@ -61,15 +64,20 @@ def run_probe_cli(args: argparse.Namespace) -> int:
         sets["variant"] = args.variant
     result = probe(suite=args.suite, tasks=args.tasks, method=args.method, backbone=args.backbone, views=args.views,
                    prompt=args.prompt, sets=sets, checkpoint=Path(args.checkpoint) if args.checkpoint else None,
-                   cache=Path(args.cache) if args.cache else None, refresh=args.refresh, workers=args.workers)
+                   cache=Path(args.cache) if args.cache else None, refresh=args.refresh, workers=args.workers,
+                   fit=args.fit)
     print(signal_table(result.rows).to_markdown())
     print(result.summary)
+    for t in result.tasks:
+        if t.amplitude is not None:
+            print(t.amplitude.line().removeprefix("[probe] "))
     if args.out:
         out = Path(args.out)
         meta = {"what": result.what, "seconds": result.seconds,
                 "sets": {t.probe.task: {"recipe": t.probe.recipe.__dict__, "notes": t.probe.notes,
                                         "env_version": t.probe.env_version} for t in result.tasks}}
-        files = write(out, result.rows, [t.probe for t in result.tasks], result.summary, meta)
+        files = write(out, result.rows, [t.probe for t in result.tasks], result.summary, meta,
+                      amplitudes=[t.amplitude for t in result.tasks if t.amplitude is not None])
         for t in result.tasks:
             files.append(plot_task(t.probe, t.signals, out / f"{t.probe.task.replace('/', '_')}.png",
                                    f"{t.probe.task}: {result.what}"))

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.probe.amplitude import Amplitude
 from harness.probe.scoring import ALL_VIEWS, Signal, SignalRow
 from harness.probe.sets import ProbeSet
 from reports.tabular import SimpleTable
@@ -90,6 +91,21 @@ def ground_truth_table(sets: Sequence[ProbeSet]) -> SimpleTable:
                        notes)
 
 
+AMPLITUDE_HEADER = ["task", "form", "weight", "random", "success", "spread", "sd", "Spearman (progress)", "fitted"]
+
+
+def amplitude_table(amps: Sequence[Amplitude], caption: str = "") -> SimpleTable:
+    """Per task: the reward term the method hands the agent on random and on successful probe states."""
+    body = [[a.task, a.form, _f(a.weight, 2), _f(a.low, 4), _f(a.high, 4), _f(a.spread, 4), _f(a.spread_std, 4),
+             _f(a.spearman_progress, 2), "yes" if a.fitted else "no"] for a in amps]
+    notes = ["The term the agent receives, in reward units: weight * reward(s_t) per step (per episode: the final "
+             "transition's bonus), averaged over the steps of the random-action episodes and of the successful "
+             "ones (where none succeeds: the behaviour of the highest mean progress); spread = success - random; "
+             "sd over every probe step. fitted: the method fitted its reward on the probe set as training would. "
+             + " ".join(sorted({a.note for a in amps if a.note}))]
+    return SimpleTable("probe_amplitude", list(AMPLITUDE_HEADER), body, notes, caption)
+
+
 def plot_task(probe: ProbeSet, signals: Sequence[Signal], path: Path, title: str) -> Path:
     """Episode score against mean progress, one colour per view (filled: success), one panel per signal."""
     import matplotlib
@@ -119,18 +135,22 @@ def plot_task(probe: ProbeSet, signals: Sequence[Signal], path: Path, title: str
 
 
 def write(out: Path, rows: Sequence[SignalRow], sets: Sequence[ProbeSet], summary: str, meta: dict,
-          formats: Sequence[str] = FORMATS, caption: str = "") -> list[Path]:
+          formats: Sequence[str] = FORMATS, caption: str = "", amplitudes: Sequence[Amplitude] = ()) -> list[Path]:
     """The tables in each format, ``probe.json`` (every number) and ``summary.txt``; the files written."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for table in (signal_table(rows, caption), behaviour_table(rows), ground_truth_table(sets)):
+    tables = [signal_table(rows, caption), behaviour_table(rows), ground_truth_table(sets)]
+    if amplitudes:
+        tables.append(amplitude_table(amplitudes, caption))
+    for table in tables:
         for fmt in formats:
             ext, text = {"md": (".md", table.to_markdown), "latex": (".tex", table.to_latex),
                          "csv": (".csv", table.to_csv)}[fmt]
             path = out / f"{table.name}{ext}"
             atomic_write_text(path, text())
             written.append(path)
-    data = _finite({**meta, "summary": summary, "rows": [asdict(r) for r in rows]})
+    data = _finite({**meta, "summary": summary, "rows": [asdict(r) for r in rows],
+                    "amplitude": [{**asdict(a), "spread": a.spread} for a in amplitudes]})
     atomic_write_text(out / "probe.json", json.dumps(data, indent=1, allow_nan=False) + "\n")
     atomic_write_text(out / "summary.txt", summary + "\n")
     return [*written, out / "probe.json", out / "summary.txt"]

@@ -18,6 +18,7 @@ from typing import Any
 
 import tasks as task_registry
 from core.config import ConfigError
+from harness.probe.amplitude import Amplitude, amplitude
 from harness.probe.report import summary_line
 from harness.probe.scoring import Signal, SignalRow, film, learned, measure_all
 from harness.probe.sets import RECIPES, ProbeRecipe, ProbeSet, cache_path, probe_set
@@ -41,6 +42,10 @@ class TaskProbe:
     seconds: float
     frames: int = 0
     clips: int = 0
+    amplitude: Amplitude | None = None
+    """The reward term the method hands the agent on this set (`harness.probe.amplitude`)."""
+    method: Any = None
+    """The method the rows were scored with (after the amplitude's fit: its fitted reward)."""
 
 
 @dataclass
@@ -115,10 +120,11 @@ def prepare_sets(specs: Sequence[TaskSpec], env_cfg: Any, recipe: ProbeRecipe | 
 def probe(*, suite: str = "cw10", tasks: Sequence[str] | None = None, method: str | None = None,
           backbone: str | None = None, views: Sequence[str] | None = None, prompt: str | None = None,
           sets: dict[str, Any] | None = None, checkpoint: Path | None = None, recipe: ProbeRecipe | None = None,
-          cache: Path | None = None, refresh: bool = False, workers: int | None = None,
+          cache: Path | None = None, refresh: bool = False, workers: int | None = None, fit: bool = True,
           log: Log = print) -> ProbeResult:
     """Probe ``method`` (default: the first registered method that films) on ``tasks`` of ``suite`` (all of them
-    by default); see the module docstring."""
+    by default); see the module docstring. ``fit``: fit the method's reward on each probe set for its amplitude
+    (`harness.probe.amplitude`)."""
     if checkpoint is not None:
         return _probe_trained(Path(checkpoint), tasks, views, prompt, recipe, cache, refresh, log)
     method = method or filming_methods()[0]
@@ -146,7 +152,8 @@ def probe(*, suite: str = "cw10", tasks: Sequence[str] | None = None, method: st
         try:
             m.setup(scorer.backbone.encode_text)
             result.what = f"{cfg.method} ({scorer.backbone.display_name})"
-            result.tasks.append(_probe_task(task, m, scorer, views, recipe, cache, refresh, result, log))
+            result.tasks.append(_probe_task(task, m, scorer, views, recipe, cache, refresh, result, log,
+                                            fit=fit))
         finally:
             scorer.close()
     log(f"[probe] {len(cfgs)} task(s) in {time.perf_counter() - t0:.1f} s")
@@ -164,13 +171,14 @@ def _views(task: TaskSpec, method: Any, views: Sequence[str] | None) -> list[str
 
 def _probe_task(task: TaskSpec, method: Any, scorer: VideoScorer, views: Sequence[str] | None,
                 recipe: ProbeRecipe | None, cache: Path | None, refresh: bool, result: ProbeResult, log: Log,
-                extra: Callable[[ProbeSet], list[Signal]] | None = None) -> TaskProbe:
+                extra: Callable[[ProbeSet], list[Signal]] | None = None, fit: bool = False) -> TaskProbe:
     chosen = _views(task, method, views)
     t0 = time.perf_counter()
     probe_ = probe_set(task, recipe, root=cache, refresh=refresh, log=log)
     t1 = time.perf_counter()
     frames0, clips0 = scorer.frames_rendered, scorer.clips_encoded
-    signals = film(probe_, method, scorer, chosen, log)
+    kept: list[list[Any]] = []
+    signals = film(probe_, method, scorer, chosen, log, keep=kept)
     if extra is not None:
         signals += extra(probe_)
     rows = measure_all(probe_, signals)
@@ -178,8 +186,14 @@ def _probe_task(task: TaskSpec, method: Any, scorer: VideoScorer, views: Sequenc
     result.seconds["sets"] += t1 - t0
     result.seconds["scoring"] += t2 - t1
     log(f"[probe] {task.key}: {len(probe_.episodes)} episodes x {len(chosen)} view(s) scored in {t2 - t1:.1f} s")
-    return TaskProbe(probe_, signals, rows, t2 - t0, scorer.frames_rendered - frames0,
-                     scorer.clips_encoded - clips0)
+    if fit:
+        log(f"[probe] {task.key}: fitting {method.name}'s reward on the probe set for its amplitude (--no-fit skips)")
+    # the methods that refit keep their next refit step in ``next_update``: one update there fits their reward
+    amp = amplitude(probe_, method, kept if fit else None, getattr(method, "next_update", None) if fit else None)
+    result.seconds["amplitude"] = result.seconds.get("amplitude", 0.0) + amp.seconds
+    log(amp.line())
+    return TaskProbe(probe_, signals, rows, time.perf_counter() - t0, scorer.frames_rendered - frames0,
+                     scorer.clips_encoded - clips0, amp, method)
 
 
 def _probe_trained(path: Path, tasks: Sequence[str] | None, views: Sequence[str] | None, prompt: str | None,

@@ -60,13 +60,16 @@ def episode_record(ep: ProbeEpisode, index: int) -> Episode:
 
 
 def film(probe: ProbeSet, method: RewardMethod, scorer: VideoScorer, views: Sequence[str],
-         log: Callable[[str], Any] | None = None) -> list[Signal]:
-    """ψ of every probe episode from each of ``views``, one `Signal` per view plus their mean (``all views``)."""
+         log: Callable[[str], Any] | None = None, keep: list[list[Segment]] | None = None) -> list[Signal]:
+    """ψ of every probe episode from each of ``views``, one `Signal` per view plus their mean (``all views``);
+    ``keep`` (a list) receives each episode's scored segments."""
     assert method.filming is not None
     length = method.filming.segment_length
     per_view: dict[str, list[np.ndarray]] = {v: [] for v in views}
     for i, ep in enumerate(probe.episodes):
         segments = scorer.score_episode(episode_record(ep, i), list(views))
+        if keep is not None:
+            keep.append(segments)
         for v in views:
             mine = [s for s in segments if s.view == v]
             scores = method.score_segments(mine) if mine else np.zeros(0)

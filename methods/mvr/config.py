@@ -25,6 +25,9 @@ class MvrConfig:
     """MVR (paper section 4 and appendix Table "Hyperparameters of MVR")."""
 
     SECTION: ClassVar[str] = "mvr"
+    IDENTITY_DEFAULTS: ClassVar[dict[str, object]] = {"temperature": 1.0, "reward_clip": 0.0, "min_updates": 0}
+    """Fields that enter a run's id only away from these values (MVR before they existed: the paper-literal
+    reading), so runs made before them keep their ids when these are set to them."""
 
     weight: float = 0.1
     """w in r = r_task + w * r_VLM (the paper grid-searches 0.01, 0.1, 0.5)."""
@@ -56,16 +59,26 @@ class MvrConfig:
     """Segments per gradient step, all their pairs in the loss (24: 276 pairs); 0: batch_pairs independent pairs."""
     pairs_per_epoch: int = 12_800
     """Pairs per epoch (steps = pairs_per_epoch / batch_pairs), capped at one pass over the distinct pairs."""
-    max_epochs: int = 50
-    """Upper bound on epochs per update (early stopping usually ends sooner)."""
+    max_epochs: int = 10_000
+    """Upper bound on epochs per fit (the code's loop bound; early stopping ends a fit long before)."""
     patience: int = 5
-    """Epochs without validation improvement before stopping."""
+    """Epochs without validation improvement before stopping (counted once min_updates is reached)."""
+    min_updates: int = 10_000
+    """Gradient steps of f, counted over all fits of a run, before early stopping may end a fit (the code's
+    n_min_updates: its first fit runs at least 200 epochs of 50 steps); 0: early stopping from the first epoch."""
     val_fraction: float = 0.05
     """Held-out fraction of D's state sequences for early stopping and diagnostics."""
     min_segments: int = 8
     """Segments D must hold before the first fit."""
-    score_scale: float = 1.0
-    """Multiplier of psi differences in h_vid = sigma(scale * (psi_i - psi_j)); 1 in the paper, 100 in its code."""
+    score_scale: float = 100.0
+    """Multiplier of psi differences in h_vid = sigma(scale * (psi_i - psi_j)): 100, the code's (a contrastive
+    VLM's logit scale, which makes cosine differences Bradley-Terry log-odds); 1: the paper's text."""
+    temperature: float = 0.1
+    """tau, dividing f differences in L_matching's logits (f_i - f_j) / tau and in eq. (9)'s
+    log sigma((f(s) - f(s')) / tau): 0.1, the code's; 1: the paper's text."""
+    reward_clip: float = 5.0
+    """Each reference term of w * r_VLM is clipped to [-reward_clip, reward_clip] (the code's (-5, 5));
+    0: no clip (the paper's text)."""
     states_per_segment: int = 0
     """States per segment entering its mean during training (0: all; fewer is faster on CPU)."""
     table_points: int = 4097
@@ -89,7 +102,9 @@ class MvrConfig:
             raise ConfigError(f"mvr.min_segments must be >= 4 (pairs and a validation split), got {self.min_segments}")
         in_range(self, "lr", 0.0, 1.0, low_open=True)
         non_negative(self, "weight", "weight_decay", "states_per_segment")
-        positive_number(self, "score_scale")
+        positive_number(self, "score_scale", "temperature")
+        non_negative(self, "reward_clip", "min_updates")
+        at_most(self, 10**8, "min_updates", "max_epochs")
         at_most(self, MAX_SIZE, "dataset_size")
         at_most(self, MAX_WIDTH, "hidden", "embed_dim")
         at_most(self, MAX_BATCH, "batch_pairs", "segments_per_batch", "table_points")

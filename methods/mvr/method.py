@@ -24,7 +24,7 @@ from methods.base import (
 from methods.common import load_torch_state, pearson, torch_state
 from methods.mvr.data import ReferenceSet, SegmentDataset
 from methods.mvr.relevance import NumpyRelevance, RelevanceModel
-from methods.mvr.reward import TabulatedReward
+from methods.mvr.reward import TabulatedReward, reward_floor
 from methods.mvr.trainer import FitSettings, fit
 
 AZIMUTHS = (0, 90, 180, 270)
@@ -66,9 +66,18 @@ VARIANT_SPECS: dict[str | None, VariantSpec] = {
     "sparse": replace(_PAPER, sparse_task_reward=True),
     "hand-camera": replace(_PAPER, hand_camera=True),
     "no-reg-sparse": replace(_PAPER, use_reg=False, sparse_task_reward=True),
+    "paper-literal": _PAPER,
+    "paper-literal-sparse": replace(_PAPER, sparse_task_reward=True),
 }
 """Each variant's changes, as data (the registration's variant names are this table's keys)."""
 MVR_VARIANTS = tuple(k for k in VARIANT_SPECS if k is not None)
+
+PAPER_LITERAL: dict[str, object] = {"mvr.temperature": 1.0, "mvr.score_scale": 1.0, "mvr.reward_clip": 0.0,
+                                    "mvr.min_updates": 0, "mvr.max_epochs": 50}
+"""The paper's text read literally (no tau, sigma(psi_i - psi_j), no clip, early stopping from the first epoch),
+with the 50-epoch cap the harness used with it: MVR as the harness ran it before it took the code's calibration."""
+MVR_PRESETS: dict[str, dict[str, object]] = {"paper-literal": PAPER_LITERAL, "paper-literal-sparse": PAPER_LITERAL}
+"""Config values a variant sets (after the agent preset, before the budget, the file and ``--set``)."""
 
 
 def variant_spec(variant: str | None) -> VariantSpec:
@@ -106,6 +115,8 @@ class MVR(RewardMethod):
         self.table: TabulatedReward | None = None
         self.next_update = m.update_every
         self.updates = 0
+        self.fit_updates = 0
+        """Gradient steps of f over all fits so far (early stopping starts at ``mvr.min_updates``)."""
         self._fresh: dict[str, list[float]] = {"abs_r": [], "f": [], "ret": [], "succ": []}
         self._scored: dict[str, list[float]] = {"psi": [], "ret": [], "succ": []}
 
@@ -194,9 +205,11 @@ class MVR(RewardMethod):
             metrics["skipped_too_few_segments"] = 1.0
             return UpdateReport(step, reward_changed=False, metrics=metrics)
         t0 = time.perf_counter()
-        result = fit(self.model, self.optimizer, self.dataset, self.settings, self.rng)
+        result = fit(self.model, self.optimizer, self.dataset, self.settings, self.rng, self.fit_updates)
         metrics["fit_s"] = time.perf_counter() - t0
+        self.fit_updates += int(result["updates"])
         metrics.update({k: float(v) for k, v in result.items()})
+        metrics["fit_updates_total"] = float(self.fit_updates)
         self.refresh()
         self.updates += 1
         metrics["updates"] = float(self.updates)
@@ -208,7 +221,9 @@ class MVR(RewardMethod):
         """Export f to numpy and recompute the reference set's f values and the r_VLM table."""
         self.f = NumpyRelevance(self.model)
         if len(self.reference):
-            self.table = TabulatedReward(self.f(self.reference.flat_states()), self.config.table_points)
+            m = self.config
+            self.table = TabulatedReward(self.f(self.reference.flat_states()), m.table_points, m.temperature,
+                                         reward_floor(m.weight, m.reward_clip))
 
     def _diagnostics_since_last(self) -> dict[str, float]:
         out: dict[str, float] = {}
@@ -244,6 +259,7 @@ class MVR(RewardMethod):
             "rng": self.rng.bit_generator.state,
             "next_update": self.next_update,
             "updates": self.updates,
+            "fit_updates": self.fit_updates,
             "fitted": self.f is not None,
             "fresh": self._fresh,
             "scored": self._scored,
@@ -256,6 +272,7 @@ class MVR(RewardMethod):
         self.rng.bit_generator.state = state["rng"]
         self.next_update = int(state["next_update"])
         self.updates = int(state["updates"])
+        self.fit_updates = int(state.get("fit_updates", 0))  # checkpoints from before min_updates existed: 0
         self._fresh = {k: list(v) for k, v in state["fresh"].items()}
         self._scored = {k: list(v) for k, v in state["scored"].items()}
         if state["fitted"]:

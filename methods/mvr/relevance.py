@@ -52,14 +52,17 @@ class RelevanceModel(nn.Module):
 
 
 def matching_loss(f_i: torch.Tensor, f_j: torch.Tensor, psi_i: torch.Tensor, psi_j: torch.Tensor,
-                  score_scale: float = 1.0) -> torch.Tensor:
-    """Eq. (3) (``eq:matching``): cross-entropy of h_state = sigma(f_i - f_j) against h_vid = sigma(psi_i - psi_j).
+                  score_scale: float = 1.0, temperature: float = 1.0) -> torch.Tensor:
+    """Eq. (3) (``eq:matching``): cross-entropy of h_state = sigma((f_i - f_j) / tau) against the soft target
+    h_vid = sigma(score_scale * (psi_i - psi_j)).
 
-    ``f_*`` are the segments' mean relevances; ``score_scale`` multiplies psi differences (1 in the paper).
-    Computed with log-sigmoids for stability: -h log sigma(d) - (1 - h) log sigma(-d).
+    ``f_*`` are the segments' mean relevances. The paper's text is score_scale = tau = 1; MVR's code uses
+    score_scale 100 (the VLM's logit scale: cosines that differ by hundredths) and tau = 0.1 (f is a cosine in
+    [-1, 1], so without it the logits span only +-2). Computed with log-sigmoids for stability:
+    -h log sigma(d) - (1 - h) log sigma(-d), d = (f_i - f_j) / tau.
     """
     h_vid = torch.sigmoid(score_scale * (psi_i - psi_j))
-    d = f_i - f_j
+    d = (f_i - f_j) / temperature
     return -(h_vid * F.logsigmoid(d) + (1 - h_vid) * F.logsigmoid(-d)).mean()
 
 

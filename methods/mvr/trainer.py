@@ -30,10 +30,12 @@ class FitSettings:
     batch_pairs: int = 256
     segments_per_batch: int = 24
     pairs_per_epoch: int = 12_800
-    max_epochs: int = 50
+    max_epochs: int = 10_000
     patience: int = 5
     val_fraction: float = 0.05
-    score_scale: float = 1.0
+    score_scale: float = 100.0
+    temperature: float = 0.1
+    min_updates: int = 10_000  # gradient steps over all fits before early stopping may end one (the code's)
     use_reg: bool = True
     objective: str = "matching"  # or "direct"
     states_per_segment: int = 0  # 0: all T states of a segment enter its mean (the paper); else a random subset
@@ -87,7 +89,7 @@ def relevance_loss(model: RelevanceModel, seg: torch.Tensor, emb: torch.Tensor, 
     if s.objective == "direct":
         loss = direct_loss(f, psi[uniq])
         return loss, {"direct": float(loss.detach())}
-    lm = matching_loss(fi, fj, psi[i], psi[j], s.score_scale)
+    lm = matching_loss(fi, fj, psi[i], psi[j], s.score_scale, s.temperature)
     terms = {"matching": float(lm.detach())}
     loss = lm
     if s.use_reg:
@@ -107,20 +109,23 @@ def pair_accuracy(f: np.ndarray, psi: np.ndarray, i: np.ndarray, j: np.ndarray) 
 
 
 def fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentDataset, s: FitSettings,
-        rng: np.random.Generator) -> dict[str, Any]:
+        rng: np.random.Generator, updates_done: int = 0) -> dict[str, Any]:
     """Train on D's training split with early stopping on the validation loss; keep the best weights.
 
-    ``model`` (and so the optimiser's state) must already be on ``s.device``.
+    Early stopping (and the choice of the best weights) starts once ``updates_done`` (the gradient steps of
+    earlier fits) plus this fit's reach ``s.min_updates``; before that every epoch trains (MVR's code: its
+    first fit runs at least 10,000 updates). ``model`` (and so the optimiser's state) must already be on
+    ``s.device``. The result's ``updates`` counts this fit's gradient steps.
     """
     device = select_device(s.device)
     if device.type != "cpu":
-        return _fit(model, optimizer, data, s, rng, device)
+        return _fit(model, optimizer, data, s, rng, device, updates_done)
     with one_torch_thread():
-        return _fit(model, optimizer, data, s, rng, device)
+        return _fit(model, optimizer, data, s, rng, device, updates_done)
 
 
 def _fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentDataset, s: FitSettings,
-         rng: np.random.Generator, device: torch.device) -> dict[str, Any]:
+         rng: np.random.Generator, device: torch.device, updates_done: int) -> dict[str, Any]:
     assert data.states is not None and data.embeddings is not None
     train_idx, val_idx = data.split(s.val_fraction, rng)
 
@@ -135,10 +140,11 @@ def _fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentD
     seg_tr, emb_tr, psi_tr = subset(train_idx)
     val = subset(val_idx) if len(val_idx) >= 2 else None
     val_pairs = sample_pairs(len(val_idx), min(4096, len(val_idx) * (len(val_idx) - 1)), rng) if val else None
-    best = (float("inf"), copy.deepcopy(model.state_dict()), 0)
-    history: list[float] = []
+    best: tuple[float, dict[str, Any] | None, int] = (float("inf"), None, 0)
     bad = 0
     epoch = 0
+    updates = 0
+    vloss = float("nan")
     last_terms: dict[str, float] = {}
     for epoch in range(1, s.max_epochs + 1):
         model.train()
@@ -152,23 +158,30 @@ def _fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentD
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-        if val is None:
+        updates += n_batches
+        ready = updates_done + updates >= s.min_updates  # early stopping may act from here on
+        if val is None:  # nothing to stop on: the minimum (if any) is the fit
+            if s.min_updates and ready:
+                break
             continue
         model.train(False)
         with torch.no_grad():
-            vloss, _ = relevance_loss(model, *val, *val_pairs, s)  # type: ignore[misc]
-        history.append(float(vloss))
-        if float(vloss) < best[0] - 1e-6:
-            best, bad = (float(vloss), copy.deepcopy(model.state_dict()), epoch), 0
+            vloss = float(relevance_loss(model, *val, *val_pairs, s)[0])  # type: ignore[misc]
+        if not ready:
+            continue
+        if vloss < best[0] - 1e-6:
+            best, bad = (vloss, copy.deepcopy(model.state_dict()), epoch), 0
         else:
             bad += 1
             if bad >= s.patience:
                 break
-    if val is not None:
+    if best[1] is not None:
         model.load_state_dict(best[1])
+    else:  # the minimum was not reached within max_epochs: the last weights are the fit
+        best = (vloss, None, epoch)
     model.train(False)
-    out: dict[str, Any] = {"epochs": epoch, "train_segments": len(train_idx), "val_segments": len(val_idx),
-                           **{f"train_{k}": v for k, v in last_terms.items()}}
+    out: dict[str, Any] = {"epochs": epoch, "updates": updates, "train_segments": len(train_idx),
+                           "val_segments": len(val_idx), **{f"train_{k}": v for k, v in last_terms.items()}}
     if val is not None:
         with torch.no_grad():
             f_val, _ = model.segment_summary(val[0])

@@ -14,9 +14,13 @@ class VlmRmConfig(StateModelFit):
     """VLM-RM (Rocamonde et al.) as the MVR paper ran it: CLIP rewards fitted by a state model, on TQC."""
 
     SECTION: ClassVar[str] = "vlm_rm"
+    IDENTITY_DEFAULTS: ClassVar[dict[str, object]] = {"standardize_targets": False}
+    """Fields that enter a run's id only away from these values (the behaviour before they existed)."""
 
-    weight: float = 0.1
-    """w in r = r_task + w * f_VLM-RM(s) (MVR's default: the paper aligns VLM-RM's other settings with MVR)."""
+    weight: float = 1.0
+    """w in r = r_task + w * f_VLM-RM(s): 1, as MVR's code adds its fitted CLIP score unscaled
+    (``reward_models/per_step_fitting_base_model.py``); a real CLIP cosine spreads a few hundredths, so MVR's 0.1
+    would leave a few thousandths a step."""
     alpha: float = 0.5
     """Goal-baseline regularisation alpha in [0, 1] (0: the plain CLIP cosine; 0.5 in the VLM-RM repository)."""
     target_prompts: str = ""
@@ -31,6 +35,9 @@ class VlmRmConfig(StateModelFit):
     """Steps between the filmed frames of an episode (8: MVR's budget of 8 frames per 64 steps)."""
     min_frames: int = 16
     """Frames the dataset must hold before the first fit."""
+    standardize_targets: bool = True
+    """Fit f to the scores' z-scores and map back (f stays in score units): at a real CLIP's range (cosines a few
+    hundredths apart) a raw MSE fit stops once it has the mean; False: the raw fit (the harness before 2026-12-21)."""
 
     def validate(self) -> None:
         self.validate_fit("min_frames")

@@ -117,7 +117,8 @@ class VlmRm(RewardMethod):
         if len(self.data) < c.min_frames:
             metrics["skipped_too_few_frames"] = 1.0
             return UpdateReport(step, reward_changed=False, metrics=metrics)
-        metrics.update(fit_regression(self.model, self.optimizer, self.data, self.fit_settings, self.rng))
+        metrics.update(fit_regression(self.model, self.optimizer, self.data, self.fit_settings, self.rng,
+                                      standardize=c.standardize_targets, fresh=self.f is None))
         self.f = NumpyMLP(self.model.net)
         self.updates += 1
         metrics["updates"] = float(self.updates)

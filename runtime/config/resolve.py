@@ -1,5 +1,6 @@
-"""Resolving a run's config: defaults <- agent preset <- budget preset <- config file <- ``--set key=value``,
-validated; the inverse of `to_dict` for a stored config; the dotted keys ``harness config`` lists."""
+"""Resolving a run's config: defaults <- agent preset <- variant preset <- budget preset <- config file <-
+``--set key=value``, validated; the inverse of `to_dict` for a stored config; the dotted keys ``harness config``
+lists."""
 
 from __future__ import annotations
 
@@ -64,7 +65,8 @@ SMOKE_PRESET: dict[str, Any] = {
 def resolve_config(
     overrides: dict[str, Any] | None = None, config_file: str | Path | None = None, paper_budget: int | None = None
 ) -> RunConfig:
-    """Defaults <- agent preset <- budget preset <- file <- overrides, validated. ``paper_budget`` fills ``steps``."""
+    """Defaults <- agent preset <- variant preset <- budget preset <- file <- overrides, validated.
+    ``paper_budget`` fills ``steps``."""
     merged: dict[str, Any] = {}
     if config_file is not None:
         merged.update(load_config_file(config_file))
@@ -77,6 +79,10 @@ def resolve_config(
     agent_name = merged.get("agent.name", cfg.agent.name)
     if isinstance(agent_name, str) and agent_name in AGENTS:  # a bad name fails below, listing the choices
         cfg = apply_overrides(cfg, {f"agent.{k}": v for k, v in AGENTS.get(agent_name).preset.items()})
+    variant = merged.get("variant", cfg.variant)
+    info = METHODS.info(method)
+    if isinstance(variant, str) and info.preset(variant):  # a bad variant fails in validate, listing the choices
+        cfg = apply_overrides(cfg, info.preset(variant))
     budget = merged.get("budget", cfg.budget)
     if budget not in BUDGETS:
         raise ConfigError(f"budget={budget!r} is not valid; choose one of: {', '.join(BUDGETS)}")

@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
-from core.config import ConfigError, at_most, device_name, non_negative, positive
+from core.config import ConfigError, at_most, device_name, non_negative, positive, positive_number
 from core.registry import UnknownNameError
 
 MAX_STEPS = 10**9
@@ -115,9 +115,17 @@ class VlmConfig:
     weights: str | None = None
     """Explicit weights file; else the environment variable, then the cache."""
     synthetic_bias: str = ""
-    """Synthetic backbone only: per-view score bias, e.g. ``az180=0.3,az000=-0.1``."""
+    """Synthetic backbone only: per-view score bias in score (cosine) units, e.g. ``az000=0.012,az180=-0.004``."""
     synthetic_noise: float = 0.0
-    """Synthetic backbone only: standard deviation of the Gaussian score noise."""
+    """Synthetic backbone only: standard deviation of the Gaussian score noise, in score units."""
+    synthetic_offset: float = 0.20
+    """Synthetic backbone only: the score of no progress (0.20: a real video-text cosine; 0: the 0..1 instrument)."""
+    synthetic_span: float = 0.04
+    """Synthetic backbone only: the score full progress adds (0.04: a real VLM's few hundredths; 1: the 0..1
+    instrument)."""
+    synthetic_clip_angle: float = 90.0
+    """Synthetic backbone only: degrees its clip embeddings turn from no to full progress, orthogonally to the
+    text, so clip-to-clip cosines follow content as a real VLM's do (0: the 0..1 instrument's embedding)."""
     synthetic_progress: str = "task"
     """Synthetic backbone only: ``task`` (the task's ground-truth progress, CW10's oracle) or ``null`` (U(0, 1)
     per segment, independent of the states: a VLM that knows nothing)."""
@@ -126,7 +134,9 @@ class VlmConfig:
         positive(self, "batch_size")
         at_most(self, 4096, "batch_size")
         device_name(self)
-        non_negative(self, "synthetic_noise")
+        non_negative(self, "synthetic_noise", "synthetic_clip_angle")
+        positive_number(self, "synthetic_span")
+        at_most(self, 360, "synthetic_clip_angle")
         parse_view_bias(self.synthetic_bias)
         if self.synthetic_progress not in SYNTHETIC_PROGRESS:
             raise ConfigError(f"vlm.synthetic_progress must be one of {', '.join(SYNTHETIC_PROGRESS)}, "

@@ -25,6 +25,7 @@ from runtime.runs.checkpoints import (
 )
 from runtime.runs.errors import CheckpointDamaged, RunDirError, RunWriteError
 from runtime.runs.identity import (
+    BACKBONE_KEYS,
     IDENTITY_DEFAULTS,
     NON_IDENTITY_KEYS,
     SWITCHED_SECTIONS,
@@ -40,6 +41,7 @@ from runtime.runs.rundir import RunDir
 from runtime.runs.tables import read_table
 
 __all__ = [
+    "BACKBONE_KEYS",
     "CHECKPOINT_DIRS", "CHECKPOINT_INVARIANT", "DAMAGED_PREFIX", "EVAL_COLUMNS", "IDENTITY_DEFAULTS", "LABEL_SEP",
     "LOCK_FILE", "META_SCHEMA", "NON_IDENTITY_KEYS", "SWITCHED_SECTIONS", "TMP_PREFIX", "TRASH_PREFIX",
     "CheckpointDamaged", "CheckpointScan", "CheckpointWriter", "RunDir", "RunDirError", "RunLocked", "RunWriteError",

@@ -17,10 +17,20 @@ NON_IDENTITY_KEYS = ("out", "log.", "env.h1_ankle_mesh")  # the mesh path: its s
 IDENTITY_DEFAULTS: dict[str, Any] = {
     "agent.critic_net_arch": [], "agent.target_entropy_scale": 1.0, "agent.weight_decay": 0.0,
     "agent.adam_beta1": 0.9, "agent.policy_delay": 1, "agent.normalize_obs": False,
+    # the instrument's units before they were options (scores 0..1)
+    "vlm.synthetic_offset": 0.0, "vlm.synthetic_span": 1.0, "vlm.synthetic_clip_angle": 0.0,
 }
 """Keys that enter a run's identity only away from these values: a new option listed here with its default (the
 behaviour without it) leaves the ids, checkpoints and directories of existing runs unchanged while it is at that
-default."""
+default. A method's config section declares its own in an ``IDENTITY_DEFAULTS`` class variable (field -> value),
+which `identity` adds for runs of that method."""
+
+
+BACKBONE_KEYS: dict[str, str] = {
+    "vlm.synthetic_offset": "synthetic", "vlm.synthetic_span": "synthetic", "vlm.synthetic_clip_angle": "synthetic",
+}
+"""Keys that enter a run's identity only when ``vlm.backbone`` is the named backbone (its own options): a new option
+of one backbone leaves the ids of runs on other backbones unchanged."""
 
 
 def json_digest(obj: Any) -> str:
@@ -34,14 +44,30 @@ SWITCHED_SECTIONS = {"obs.": "obs.visual"}
 state-observation run's id (and checkpoint digest) is the same with or without the ``obs`` section in its config."""
 
 
+def method_identity_defaults(method: object) -> dict[str, Any]:
+    """The ``IDENTITY_DEFAULTS`` the run's method section declares, as dotted keys ({} for none or unknown)."""
+    from core.registry import UnknownNameError
+    from methods import METHODS
+
+    try:
+        info = METHODS.info(str(method))
+    except UnknownNameError:
+        return {}
+    declared = getattr(info.config, "IDENTITY_DEFAULTS", {}) if info.config is not None else {}
+    return {f"{info.section}.{k}": v for k, v in declared.items()}
+
+
 def identity(cfg_dict: dict[str, Any]) -> dict[str, Any]:
     """The config keys that make a run what it is, flattened: ``out`` and logging settings excluded, as are
-    `IDENTITY_DEFAULTS` at their values and `SWITCHED_SECTIONS` whose switch is off."""
+    `IDENTITY_DEFAULTS` (and the method section's own) at their values, `SWITCHED_SECTIONS` whose switch is off and
+    `BACKBONE_KEYS` of a backbone the run does not use."""
     flat = flatten(cfg_dict)
+    defaults = {**IDENTITY_DEFAULTS, **method_identity_defaults(flat.get("method", ""))}
     off = [prefix for prefix, switch in SWITCHED_SECTIONS.items() if not flat.get(switch)]
     skip = (*NON_IDENTITY_KEYS, *off)
     return {k: v for k, v in sorted(flat.items()) if not any(k == p or k.startswith(p) for p in skip)
-            and not (k in IDENTITY_DEFAULTS and v == IDENTITY_DEFAULTS[k])}
+            and not (k in defaults and v == defaults[k])
+            and not (k in BACKBONE_KEYS and flat.get("vlm.backbone") != BACKBONE_KEYS[k])}
 
 
 def config_digest(cfg: RunConfig | dict[str, Any]) -> str:

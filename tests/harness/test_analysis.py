@@ -1,8 +1,8 @@
 """``harness analyze`` and ``harness inspect``: numbers by hand, a tiny synthetic MVR run end to end, bad input.
 
 The hand cases use values whose Pearson correlations are exact (2/sqrt(5), -1); the tiny run's numbers are
-recomputed here from the synthetic backbone's formula (score = mean progress of the segment's states + the view's
-bias, no noise), the relevance model and eq. (8), independently of the analysis code.
+recomputed here from the synthetic backbone's formula (score = 0.20 + 0.04 * mean progress of the segment's states +
+the view's bias, no noise: its cosine units), the relevance model and eq. (8), independently of the analysis code.
 """
 
 import html.parser
@@ -38,7 +38,7 @@ from runtime.training import train
 from tasks import get_task
 
 RUN = {
-    "method": "mvr", "vlm.backbone": "synthetic", "vlm.synthetic_bias": "az180=0.2", "env.n_envs": 2,
+    "method": "mvr", "vlm.backbone": "synthetic", "vlm.synthetic_bias": "az180=0.008", "env.n_envs": 2,
     "agent.learning_starts": 300, "agent.batch_size": 32, "agent.net_arch": "32,32", "agent.gradient_steps": 1,
     "agent.buffer_size": 20000, "eval.episodes": 2, "mvr.render_every": 1, "mvr.pairs_per_epoch": 256,
     "mvr.batch_pairs": 64, "mvr.max_epochs": 3, "mvr.min_segments": 8, "mvr.hidden": 64, "mvr.embed_dim": 32,
@@ -238,12 +238,12 @@ def test_analyze_a_synthetic_run_matches_the_formulas(tiny_run, tmp_path):
         assert np.mean([e.task_return for e in eps[:2]]) == pytest.approx(final["return_mean"], rel=1e-5)
         views = method.camera_views()
         assert views == ["az000", "az090", "az180", "az270"]
-        bias = np.mean([0.2 if v == "az180" else 0.0 for v in views])
+        bias = np.mean([0.008 if v == "az180" else 0.0 for v in views])
         f_vlm, f_mvr, r_mvr, ret = [], [], [], []
         for ep, t in zip(eps, res.trajectories, strict=True):
             segs = segment_states(ep.observations, 64, 64)
             p = task.progress(segs.astype(np.float64)).mean(1)  # the synthetic score of each segment, before bias
-            f_vlm.append(p.mean() + bias)
+            f_vlm.append(0.20 + 0.04 * p.mean() + bias)  # the instrument's cosine units
             f_mvr.append(np.mean(method.relevance(ep.observations)))
             r_mvr.append(np.mean(ep.task_rewards + method.shape.weight * method.reward(ep.observations)))
             ret.append(ep.task_return)

@@ -3,6 +3,7 @@ the reference scorers' numbers, the command line and its errors, and a trained r
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 
@@ -36,6 +37,7 @@ SMALL = ProbeRecipe(experts=2, expert_tries=4, stops=(0.5,), stopped_seeds=1, no
                     random=3, max_steps=150)
 """9 episodes of 150 steps on window-close (its expert succeeds by step ~80)."""
 QUIET = {"log": lambda *_: None}
+QUIET_PROBE = {**QUIET, "fit": False}  # the amplitude's fit is tested on its own below
 
 
 def wc():
@@ -195,13 +197,14 @@ def _row(result, signal="ψ", view=ALL_VIEWS):
 
 def test_the_oracle_ranks_like_progress_and_the_null_scorer_does_not(small_set):
     _, root = small_set
-    oracle = probe(tasks=["window-close"], backbone="synthetic", recipe=SMALL, cache=root, workers=1, **QUIET)
+    oracle = probe(tasks=["window-close"], backbone="synthetic", recipe=SMALL, cache=root, workers=1,
+                   **QUIET_PROBE)
     row = _row(oracle)
     assert row.episodes == 8 and row.successes >= 2
     assert row.auroc >= 0.95 and row.spearman_progress >= 0.9 and row.pairs >= 0.9 and row.step_corr > 0.9
     assert row.view_spread == pytest.approx(0.0)
     nulls = [_row(probe(tasks=["window-close"], backbone="synthetic", recipe=SMALL, cache=root, workers=1,
-                        sets={"seed": s, "vlm.synthetic_progress": "null"}, **QUIET)) for s in range(20)]
+                        sets={"seed": s, "vlm.synthetic_progress": "null"}, **QUIET_PROBE)) for s in range(20)]
     assert abs(np.mean([r.auroc for r in nulls]) - 0.5) <= 0.1
     assert abs(np.mean([r.spearman_progress for r in nulls])) <= 0.15
 
@@ -209,21 +212,21 @@ def test_the_oracle_ranks_like_progress_and_the_null_scorer_does_not(small_set):
 def test_a_view_bias_shows_as_the_spread_of_the_views(small_set):
     _, root = small_set
     res = probe(tasks=["window-close"], backbone="synthetic", recipe=SMALL, cache=root, workers=1,
-                sets={"vlm.synthetic_bias": "az000=0.3,az090=-0.2"}, **QUIET)
+                sets={"vlm.synthetic_bias": "az000=0.012,az090=-0.008"}, **QUIET_PROBE)  # cosine units
     views = {r.view: r.mean_score for r in res.rows if r.view != ALL_VIEWS}
-    assert views["az000"] - views["az180"] == pytest.approx(0.3, abs=1e-5)
-    assert views["az090"] - views["az180"] == pytest.approx(-0.2, abs=1e-5)
-    assert _row(res).view_spread == pytest.approx(0.5, abs=1e-5)
+    assert views["az000"] - views["az180"] == pytest.approx(0.012, abs=1e-6)
+    assert views["az090"] - views["az180"] == pytest.approx(-0.008, abs=1e-6)
+    assert _row(res).view_spread == pytest.approx(0.020, abs=1e-6)
 
 
 def test_roboclip_scores_each_episode_once_and_vlm_rm_through_its_own_reward(small_set):
     _, root = small_set
     rc = probe(tasks=["window-close"], method="roboclip", backbone="synthetic", recipe=SMALL, cache=root, workers=1,
-               **QUIET)
+               **QUIET_PROBE)
     sig = rc.tasks[0].signals[0]
     assert all(np.ptp(s) == 0 and np.isfinite(s).all() for s in sig.step_scores)  # one clip spans each episode
     vr = probe(tasks=["window-close"], method="vlm-rm", backbone="synthetic", recipe=SMALL, cache=root, workers=1,
-               **QUIET)
+               **QUIET_PROBE)
     (view,) = {r.view for r in vr.rows}
     sig = vr.tasks[0].signals[0]
     steps = sig.step_scores[0]  # vlm_rm.frame_stride 8: a frame every 8 steps, nothing between
@@ -239,12 +242,17 @@ def test_the_cli_prints_the_table_and_writes_the_files(small_set, capsys, tmp_pa
     monkeypatch.setitem(RECIPES, "cw10", SMALL)
     out = tmp_path / "out"
     assert main(["probe", "--suite", "cw10", "--task", "window-close", "--method", "mvr", "--backbone", "synthetic",
-                 "--cache", str(root), "--out", str(out)]) == 0
+                 "--cache", str(root), "--out", str(out), "--set", "mvr.min_updates=300"]) == 0
     text = capsys.readouterr().out
     assert "| cw10/window-close | ψ | all views | 8 |" in text and "AUROC(success) 1.000" in text
+    # the amplitude line: w * r_VLM of the f fitted on the probe set, random -> successful states
+    line = next(t for t in text.splitlines() if t.startswith("cw10/window-close: amplitude per step:"))
+    assert "(random) ->" in line and "(success)" in line and "fitted on the probe set" in line, line
+    amp = json.loads((out / "probe.json").read_text())["amplitude"][0]
+    assert amp["form"] == "per step" and amp["fitted"] and amp["weight"] == 0.1 and amp["spread"] > 0.05, amp
     names = {p.name for p in out.iterdir()}
     assert {"probe.md", "probe.tex", "probe.csv", "probe.json", "summary.txt", "probe_sets.md",
-            "cw10_window-close.png"} <= names
+            "probe_amplitude.md", "cw10_window-close.png"} <= names
     assert "\\toprule" in (out / "probe.tex").read_text()
 
 
@@ -276,12 +284,12 @@ def test_a_trained_run_adds_its_learned_signals(small_set, tmp_path):
 
     _, root = small_set
     run = train(resolve_config({**RUN, "out": str(tmp_path)}), **QUIET).path
-    res = probe(checkpoint=run, recipe=SMALL, cache=root, **QUIET)
+    res = probe(checkpoint=run, recipe=SMALL, cache=root, **QUIET_PROBE)
     signals = {(r.signal, r.view) for r in res.rows}
     assert {("f", STATES), ("r_VLM", STATES), ("ψ", ALL_VIEWS)} <= signals
     assert "at step 2,000" in res.what
     with pytest.raises(Exception, match="is a run of cw10/window-close"):
-        probe(checkpoint=run, tasks=["hammer"], recipe=SMALL, cache=root, **QUIET)
+        probe(checkpoint=run, tasks=["hammer"], recipe=SMALL, cache=root, **QUIET_PROBE)
 
 
 class BrightnessBackbone:
@@ -319,8 +327,33 @@ def test_a_frame_reading_backbone_renders_the_probe_episodes(small_set, monkeypa
     _, root = small_set
     monkeypatch.setattr(runtime.video, "make_backbone", lambda name, **kw: BrightnessBackbone())
     res = probe(tasks=["window-close"], backbone="viclip-b", recipe=SMALL, cache=root, workers=1,
-                sets={"render.width": 32, "render.height": 32}, **QUIET)
+                sets={"render.width": 32, "render.height": 32}, **QUIET_PROBE)
     t = res.tasks[0]
     assert t.frames == 8 * 4 * 2 * 2  # 8 episodes x 4 views x 2 segments of 64 steps x 2 frames
     assert t.clips == 8 * 4 * 2
     assert all(np.isfinite(s.episode_scores).all() and (s.episode_scores > 0).all() for s in t.signals)
+
+
+def test_the_amplitude_is_the_term_the_agent_receives(small_set):
+    probe_, root = small_set
+    kw = {"tasks": ["window-close"], "backbone": "synthetic", "recipe": SMALL, "cache": root, "workers": 1, **QUIET}
+    # RoboCLIP: one bonus per episode, weight 1 * the whole episode's score, 0.20 + 0.04 * mean progress (no noise)
+    amp = probe(method="roboclip", **kw).tasks[0].amplitude
+    assert amp is not None and amp.form == "per episode" and amp.fitted
+    bonus = [0.20 + 0.04 * float(np.mean(e.progress, dtype=np.float64)) for e in probe_.episodes]
+    succ = np.array([e.success for e in probe_.episodes])
+    rand = np.array([e.kind == "random" for e in probe_.episodes])
+    assert amp.high == pytest.approx(np.mean(np.array(bonus)[succ]), abs=1e-5)
+    assert amp.low == pytest.approx(np.mean(np.array(bonus)[rand]), abs=1e-5)
+    # VLM-RM: w * f(s), f fitted to the frames' scores (on this small set of 152 frames the fit itself is poor:
+    # tests/methods/test_vlm_rm.py checks the standardised fit); at MVR's earlier w = 0.1 almost nothing
+    fitted = probe(method="vlm-rm", **kw).tasks[0].amplitude
+    assert fitted is not None and fitted.form == "per step" and fitted.weight == 1.0 and fitted.fitted
+    assert math.isfinite(fitted.spread) and fitted.spread_std > 0
+    raw = probe(method="vlm-rm", sets={"vlm_rm.standardize_targets": False, "vlm_rm.weight": 0.1},
+                **kw).tasks[0].amplitude
+    assert raw is not None and abs(raw.spread) < 0.005, raw
+    # FuRL learns its reward with the agent: named, not measured
+    furl = probe(method="furl", **kw).tasks[0].amplitude
+    assert furl is not None and furl.form == "per sampled batch" and not math.isfinite(furl.spread)
+    assert "learned with the agent" in furl.line()

@@ -35,7 +35,10 @@ def learn(use_reg, seed, bias=BIAS, n_train=200):
     def progress(states):
         return np.tanh(states @ u)
 
-    vlm = SyntheticBackbone(progress, view_bias=bias, noise=0.02, seed=seed, view_embedding=0.5, views=VIEWS)
+    # the instrument in its earlier 0..1 units and MVR at the paper-literal calibration: the property of L_reg
+    # measured here (less view bias) was established there; the calibration's own checks are test_mvr_calibration
+    vlm = SyntheticBackbone(progress, view_bias=bias, noise=0.02, seed=seed, view_embedding=0.5, views=VIEWS,
+                            scale=1.0, offset=0.0, clip_angle=0.0, embed_dim=2)
     train_states = make_segments(n_train, rng, u)
     views = [VIEWS[i] for i in rng.integers(0, 4, n_train)]
     emb, score = vlm.encode_states(train_states, views)
@@ -45,7 +48,7 @@ def learn(use_reg, seed, bias=BIAS, n_train=200):
     model = RelevanceModel(DIM, hidden=64, embed_dim=32)
     opt = torch.optim.AdamW(model.parameters(), lr=1e-3, weight_decay=1e-3)
     settings = FitSettings(batch_pairs=64, pairs_per_epoch=640, max_epochs=40, patience=5, val_fraction=0.1,
-                           use_reg=use_reg)
+                           use_reg=use_reg, score_scale=1.0, temperature=1.0, min_updates=0)
     fit(model, opt, data, settings, rng)
     test_states = make_segments(300, rng, u)
     truth = progress(test_states).mean(1)

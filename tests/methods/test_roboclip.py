@@ -41,19 +41,20 @@ def _session(tmp_path, suite, task, **extra):
 
 
 def _expected_similarity(spec, ep, bias):
-    """The synthetic backbone's score of the whole episode seen from the biased view."""
-    return float(np.mean(spec.progress(ep.observations.astype(np.float64)))) + bias
+    """The synthetic backbone's score of the whole episode seen from the biased view (cosine units: 0.20 + 0.04 *
+    mean progress + bias)."""
+    return 0.20 + 0.04 * float(np.mean(spec.progress(ep.observations.astype(np.float64)))) + bias
 
 
 def test_bonus_is_added_once_at_the_last_transition_and_survives_relabels(tmp_path):
     session, ended, spec, run = _session(tmp_path, "humanoid", "stand", steps=800, **{
-        "roboclip.weight": 2.0, "vlm.synthetic_bias": "cam_default=0.25"})
+        "roboclip.weight": 2.0, "vlm.synthetic_bias": "cam_default=0.01"})
     session.learn()
     buf, n_envs = session.buffer, 2
     assert session.method.view == "cam_default" and len(ended) >= 5
     expected = np.zeros_like(buf.bonus[: buf.pos])
     for ep, bonus in ended:
-        assert bonus == pytest.approx(2.0 * _expected_similarity(spec, ep, 0.25), rel=1e-5)
+        assert bonus == pytest.approx(2.0 * _expected_similarity(spec, ep, 0.01), rel=1e-5)
         expected[ep.end_step // n_envs - 1, ep.env_rank] = bonus  # the vector step that ended the episode
     np.testing.assert_allclose(buf.bonus[: buf.pos], expected, rtol=1e-6)
     assert np.count_nonzero(buf.bonus[: buf.pos]) == len(ended)  # once per episode, nowhere else
@@ -67,7 +68,7 @@ def test_bonus_is_added_once_at_the_last_transition_and_survives_relabels(tmp_pa
 
 def test_original_variant_trains_ppo_with_the_bonus_in_its_rollouts(tmp_path):
     session, ended, spec, run = _session(tmp_path, "humanoid", "stand", steps=512, variant="original", **{
-        "roboclip.ppo_n_steps": 64, "vlm.synthetic_bias": "cam_default=0.5"})
+        "roboclip.ppo_n_steps": 64, "vlm.synthetic_bias": "cam_default=0.02"})
     from stable_baselines3 import PPO
 
     assert isinstance(session.agent, PPO) and session.buffer is None
@@ -82,7 +83,7 @@ def test_original_variant_trains_ppo_with_the_bonus_in_its_rollouts(tmp_path):
         if ep.length < spec.episode_steps:  # a fall (terminated): PPO stores the reward without bootstrapping
             r = stored[ep.end_step // 2 - 1][ep.env_rank]
             assert r == pytest.approx(ep.task_rewards[-1] + bonus, rel=1e-5)
-            assert bonus == pytest.approx(_expected_similarity(spec, ep, 0.5), rel=1e-5)
+            assert bonus == pytest.approx(_expected_similarity(spec, ep, 0.02), rel=1e-5)
     assert len(run.read_eval()) == 1 and run.read_eval()[-1]["step"] == 512
 
 
@@ -103,7 +104,8 @@ def test_variants_pick_their_backbones_and_one_clip_per_episode(tmp_path):
     obs = np.random.default_rng(0).normal(size=(37, 39)).astype(np.float32)
     segs = scorer.score_episode(Episode(0, 0, obs, np.zeros(37, np.float32), np.zeros(37, np.float32)), ["corner2"])
     assert len(segs) == 1 and segs[0].states.shape == (37, 39)
-    assert segs[0].score == pytest.approx(float(np.mean(spec.progress(obs.astype(np.float64)))), rel=1e-5)
+    assert segs[0].score == pytest.approx(0.20 + 0.04 * float(np.mean(spec.progress(obs.astype(np.float64)))),
+                                          rel=1e-5)
 
 
 def _episode(i, rng, length=40):

@@ -50,13 +50,13 @@ def _cfg(**extra):
                            "vlm_rm.update_every": 1000, **extra})
 
 
-def _frames(rng, n_episodes=12, per=20):
+def _frames(rng, n_episodes=12, per=20, offset=0.0, span=0.8):
     """One-frame segments whose embedding angle encodes tanh(state[0]): the CLIP score R = cos is known."""
     segs = []
     for ep in range(n_episodes):
         for k in range(per):
             s = (rng.normal(size=39) * np.r_[1.0, np.full(38, 0.1)]).astype(np.float32)
-            score = 0.8 * np.tanh(s[0])
+            score = offset + span * np.tanh(s[0])
             emb = np.array([score, np.sqrt(1 - score**2), 0.0], np.float32)
             segs.append(Segment(states=s[None], view="corner2", embedding=emb, score=score, episode_index=ep,
                                 start=8 * k))
@@ -78,7 +78,7 @@ def test_state_model_regresses_the_clip_reward_and_asks_for_a_relabel():
     cfg = _cfg()
     m = _method(cfg)
     assert m.view == "corner2" and m.filming.segment_length == 1 and m.filming.segment_stride == 8
-    assert m.shape == RewardShape(weight=0.1, per_step=True)
+    assert m.shape == RewardShape(weight=1.0, per_step=True)  # MVR's code adds the fitted score unscaled
     rng = np.random.default_rng(0)
     segs = _frames(rng)
     m.on_segments(_ep(), segs)
@@ -93,6 +93,48 @@ def test_state_model_regresses_the_clip_reward_and_asks_for_a_relabel():
     target = m.clip_reward(np.stack([s, np.sqrt(1 - s**2), np.zeros_like(s)], 1))
     assert np.corrcoef(m.reward(states), target)[0, 1] > 0.9
     assert m.next_update == 2000
+
+
+def test_the_standardised_fit_is_the_unit_fit_mapped_affinely():
+    # targets a + b * t fitted on z-scores, folded back into the last layer: the same z-space fit for any a, b > 0,
+    # so the fitted function is the unit-scale one mapped affinely (to float precision)
+    import torch
+
+    from methods.common import RegressionData, StateModel, StateModelFit, fit_regression
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(300, 5)).astype(np.float32)
+    t = np.tanh(x[:, 0])
+
+    def fit(a: float, b: float) -> np.ndarray:
+        torch.manual_seed(0)
+        model = StateModel(5, 32, 1)
+        opt = torch.optim.AdamW(model.parameters(), lr=5e-4, weight_decay=1e-3)
+        data = RegressionData(300)
+        data.add(x, a + b * t, np.arange(300) // 10)
+        out = fit_regression(model, opt, data, StateModelFit(max_epochs=30), np.random.default_rng(1),
+                             standardize=True)
+        assert out["epochs"] >= 1
+        with torch.no_grad():
+            return model(torch.from_numpy(x)).numpy()[:, 0].astype(np.float64)
+
+    cosine, unit = fit(0.22, 0.02), fit(0.0, 1.0)
+    np.testing.assert_allclose((cosine - 0.22) / 0.02, unit, atol=2e-3)
+
+
+def test_at_a_real_clips_range_the_standardised_fit_keeps_the_differences():
+    # CLIP cosines 0.22 + 0.02 * tanh: fitted on z-scores the state model follows them; fitted raw, it loses them
+    def fitted(standardize: bool) -> float:
+        m = _method(_cfg(**{"vlm_rm.standardize_targets": standardize, "vlm_rm.max_epochs": 50,
+                            "vlm_rm.patience": 5}))  # the section's default fit
+        rng = np.random.default_rng(0)
+        m.on_segments(_ep(), _frames(rng, offset=0.22, span=0.02))
+        m.update(1000)
+        states = (rng.normal(size=(400, 39)) * np.r_[1.0, np.full(38, 0.1)]).astype(np.float32)
+        return float(np.corrcoef(m.reward(states), np.tanh(states[:, 0]))[0, 1])
+
+    assert fitted(True) > 0.9
+    assert fitted(False) < 0.8  # at 0.8 * tanh the raw fit reaches 0.97 too: the scale alone hurts it
 
 
 def test_too_few_frames_skips_the_fit():
@@ -141,7 +183,8 @@ def test_tiny_run_relabels_the_buffer_with_the_fitted_model(tmp_path):
     obs = buf.observations[:rows].reshape(-1, spec.obs_dim)
     # every stored reward, relabeled or shaped online after the last fit, is r_task + w * f(s)
     np.testing.assert_allclose(buf.rewards[:rows].reshape(-1),
-                               buf.task_rewards[:rows].reshape(-1) + 0.1 * m.reward(obs), rtol=1e-5, atol=1e-6)
+                               buf.task_rewards[:rows].reshape(-1) + m.shape.weight * m.reward(obs), rtol=1e-5,
+                               atol=1e-6)
     assert not np.allclose(buf.rewards[:rows], buf.task_rewards[:rows])
     evals = run.read_eval()
     assert evals[-1]["step"] == steps and "r_vlm_mean" in evals[-1]

@@ -23,31 +23,69 @@ def segments(b: int = 4, t: int = 64, dim: int = 3, seed: int = 0) -> np.ndarray
     return np.random.default_rng(seed).uniform(0, 1, (b, t, dim))
 
 
-def test_score_is_mean_progress_plus_view_bias_when_noise_is_zero() -> None:
-    bb = make_backbone("synthetic", task=FakeTask(), view_bias={"az000": 0.2, "az180": -0.1}, default_bias=0.05)
+UNIT = {"scale": 1.0, "offset": 0.0, "clip_angle": 0.0}
+"""The instrument in its earlier units: scores 0..1 plus the bias, embeddings from the score alone."""
+
+
+def test_default_scores_are_in_a_real_vlms_units() -> None:
+    # score = 0.20 + 0.04 * mean progress + bias: a video-text cosine, bias in the same units
+    bb = make_backbone("synthetic", task=FakeTask(), view_bias={"az000": 0.008, "az180": -0.004}, default_bias=0.002)
+    s = segments()
+    emb, score = bb.encode_states(s, ["az000", "az180", "az090", "az000"])
+    want = 0.20 + 0.04 * s[..., 0].mean(axis=1) + np.array([0.008, -0.004, 0.002, 0.008])
+    np.testing.assert_allclose(score, want, rtol=1e-6)
+    assert score.dtype == np.float32 and emb.shape == (4, 3)
+    # embeddings: unit vectors whose cosine with the prompt is the score
+    np.testing.assert_allclose(np.linalg.norm(emb, axis=1), 1.0, atol=1e-6)
+    np.testing.assert_allclose(bb.similarity(emb, bb.prompt_embedding("close the window")), want, atol=1e-6)
+    _, one_view = bb.encode_states(s, "az180")
+    np.testing.assert_allclose(one_view, 0.20 + 0.04 * s[..., 0].mean(axis=1) - 0.004, rtol=1e-6)
+
+
+def test_clip_cosines_follow_content_by_the_clip_angle() -> None:
+    # no progress against full progress, no bias: text cosines 0.20 and 0.24, content angles 0 and 90 degrees,
+    # so their clip cosine is 0.20 * 0.24 + sqrt(1 - 0.20^2) * sqrt(1 - 0.24^2) * cos(90 deg) = 0.048
+    bb = make_backbone("synthetic", task=FakeTask())
+    s = np.zeros((3, 4, 2))
+    s[1, :, 0], s[2, :, 0] = 1.0, 0.5
+    emb, score = bb.encode_states(s, "v")
+    np.testing.assert_allclose(score, [0.20, 0.24, 0.22], rtol=1e-6)
+    assert float(emb[0] @ emb[1]) == pytest.approx(0.048, abs=1e-6)
+    half = 0.20 * 0.22 + np.sqrt(1 - 0.20**2) * np.sqrt(1 - 0.22**2) * np.cos(np.deg2rad(45))
+    assert float(emb[0] @ emb[2]) == pytest.approx(half, abs=1e-6)
+    # the view bias moves the text cosine only, not the content angle
+    biased = make_backbone("synthetic", task=FakeTask(), view_bias={"b": 0.01}).encode_states(s, "b")[0]
+    assert float(biased[1] @ bb.prompt_embedding("x")) == pytest.approx(0.25, abs=1e-6)
+    angle = np.arctan2(biased[:, 2], biased[:, 1])
+    np.testing.assert_allclose(np.rad2deg(angle), [0.0, 90.0, 45.0], atol=1e-4)
+
+
+def test_the_earlier_units_stay_selectable() -> None:
+    bb = make_backbone("synthetic", task=FakeTask(), view_bias={"az000": 0.2, "az180": -0.1}, default_bias=0.05,
+                       embed_dim=2, **UNIT)
     s = segments()
     emb, score = bb.encode_states(s, ["az000", "az180", "az090", "az000"])
     want = s[..., 0].mean(axis=1) + np.array([0.2, -0.1, 0.05, 0.2])
     np.testing.assert_allclose(score, want, rtol=1e-6)
-    assert emb.shape == (4, 2) and score.dtype == np.float32
-    # embeddings: unit vectors whose cosine with the prompt is the (clipped) score
-    np.testing.assert_allclose(np.linalg.norm(emb, axis=1), 1.0, atol=1e-6)
-    np.testing.assert_allclose(bb.similarity(emb, bb.prompt_embedding("close the window")), np.clip(want, -1, 1),
-                               atol=1e-6)
-    _, one_view = bb.encode_states(s, "az180")
-    np.testing.assert_allclose(one_view, s[..., 0].mean(axis=1) - 0.1, rtol=1e-6)
+    # the earlier embedding: [s, sqrt(1 - s^2)], clip cosines cos(arccos s_i - arccos s_j)
+    c = np.clip(want, -1, 1)
+    np.testing.assert_allclose(emb, np.stack([c, np.sqrt(1 - c**2)], 1), atol=1e-6)
+    with pytest.raises(ValueError, match="embed_dim >= 3"):
+        make_backbone("synthetic", task=FakeTask(), embed_dim=2)
+    with pytest.raises(ValueError, match="scale must be > 0"):
+        make_backbone("synthetic", task=FakeTask(), scale=0.0)
 
 
 def test_noise_has_the_configured_scale_and_is_seeded() -> None:
     s = np.repeat(segments(1), 20000, axis=0)
-    clean = s[0, :, 0].mean() + 0.3
-    a = make_backbone("synthetic", task=FakeTask(), view_bias={"v": 0.3}, noise=0.05, seed=7)
+    clean = 0.20 + 0.04 * s[0, :, 0].mean() + 0.012
+    a = make_backbone("synthetic", task=FakeTask(), view_bias={"v": 0.012}, noise=0.002, seed=7)
     _, score_a = a.encode_states(s, "v")
     resid = score_a - clean
-    assert abs(resid.mean()) < 3 * 0.05 / np.sqrt(len(resid))
-    assert resid.std() == pytest.approx(0.05, rel=0.03)
+    assert abs(resid.mean()) < 3 * 0.002 / np.sqrt(len(resid))
+    assert resid.std() == pytest.approx(0.002, rel=0.03)
     def scores(seed: int) -> np.ndarray:
-        bb = make_backbone("synthetic", task=FakeTask(), view_bias={"v": 0.3}, noise=0.05, seed=seed)
+        bb = make_backbone("synthetic", task=FakeTask(), view_bias={"v": 0.012}, noise=0.002, seed=seed)
         return bb.encode_states(s, "v")[1]
 
     score_b = scores(7)
@@ -60,7 +98,7 @@ def test_scale_offset_embed_dim_and_explicit_progress() -> None:
     s = segments(2)
     emb, score = bb.encode_states(s, ["a", "b"])
     np.testing.assert_allclose(score, 0.1 + 0.5 * s[..., 0].mean(1), rtol=1e-6)
-    assert emb.shape == (2, 8) and np.all(emb[:, 2:] == 0)
+    assert emb.shape == (2, 8) and np.all(emb[:, 3:] == 0)
     assert bb.encode_text(["x", "y"]).tolist() == [[1.0] + [0.0] * 7] * 2
 
 
@@ -90,17 +128,20 @@ def test_registry_lists_the_backbones_and_rejects_unknown_names() -> None:
 
 
 def test_the_null_vlm_draws_u01_per_segment_whatever_the_states() -> None:
-    a = make_backbone("synthetic", task=FakeTask(), null=True, seed=4, view_bias={"az000": 0.3}, noise=0.0)
-    b = make_backbone("synthetic", task=FakeTask(), null=True, seed=4, view_bias={"az000": 0.3}, noise=0.0)
+    a = make_backbone("synthetic", task=FakeTask(), null=True, seed=4, view_bias={"az000": 0.3}, noise=0.0, **UNIT)
+    b = make_backbone("synthetic", task=FakeTask(), null=True, seed=4, view_bias={"az000": 0.3}, noise=0.0, **UNIT)
     _, sa = a.encode_states(segments(500, seed=1), "az090")
     _, sb = b.encode_states(segments(500, seed=2) * 0, "az090")  # other states, same scores
     np.testing.assert_array_equal(sa, sb)
     assert 0.0 <= sa.min() and sa.max() <= 1.0 and abs(float(sa.mean()) - 0.5) < 0.05
     assert abs(np.corrcoef(sa, segments(500, seed=1)[..., 0].mean(1))[0, 1]) < 0.15
-    _, biased = make_backbone("synthetic", task=FakeTask(), null=True, seed=4, view_bias={"az000": 0.3}).encode_states(
-        segments(500, seed=1), "az000")
+    _, biased = make_backbone("synthetic", task=FakeTask(), null=True, seed=4, view_bias={"az000": 0.3},
+                              **UNIT).encode_states(segments(500, seed=1), "az000")
     np.testing.assert_allclose(biased, sa + 0.3, rtol=1e-6)  # the view bias stays
     assert a.info()["null"] and "null" in a.description
+    # in the default units the same draws land on the cosine range: 0.20 + 0.04 * U(0, 1)
+    c = make_backbone("synthetic", task=FakeTask(), null=True, seed=4, noise=0.0)
+    np.testing.assert_allclose(c.encode_states(segments(500, seed=1), "az090")[1], 0.20 + 0.04 * sa, rtol=1e-5)
 
 
 def test_the_run_config_selects_the_null_vlm() -> None:
@@ -113,5 +154,13 @@ def test_the_run_config_selects_the_null_vlm() -> None:
     cfg = resolve_config({"method": "mvr", "vlm.backbone": "synthetic", "vlm.synthetic_progress": "null"})
     assert VideoScorer(cfg, spec, "synthetic", None).backbone.null
     assert not VideoScorer(resolve_config({"method": "mvr"}), spec, "synthetic", None).backbone.null
+    units = resolve_config({"method": "mvr", "vlm.synthetic_offset": 0.0, "vlm.synthetic_span": 1.0,
+                            "vlm.synthetic_clip_angle": 0.0})
+    bb = VideoScorer(units, spec, "synthetic", None).backbone
+    assert (bb.offset, bb.scale, bb.clip_angle) == (0.0, 1.0, 0.0)
+    bb = VideoScorer(resolve_config({"method": "mvr"}), spec, "synthetic", None).backbone
+    assert (bb.offset, bb.scale, bb.clip_angle) == (0.20, 0.04, 90.0)
+    with pytest.raises(ConfigError, match="vlm.synthetic_span must be > 0"):
+        resolve_config({"method": "mvr", "vlm.synthetic_span": 0.0})
     with pytest.raises(ConfigError, match="vlm.synthetic_progress must be one of task, null, got 'oracle'"):
         resolve_config({"method": "mvr", "vlm.synthetic_progress": "oracle"})

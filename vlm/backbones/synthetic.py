@@ -6,13 +6,22 @@ and Gaussian noise from its own seeded generator:
 
     score = offset + scale * mean_t progress(states[t]) + bias[view] + noise * N(0, 1)
 
+Its default units are a real video-text model's (`VLM_OFFSET`, `VLM_SPAN`): a cosine of 0.20 for no progress and
+0.24 for full progress, so scores differ by a few hundredths, as ViCLIP's and CLIP's do; bias and noise are in the
+same units. ``scale=1, offset=0, clip_angle=0`` is the earlier instrument (scores 0..1 plus the bias).
+
 ``null=True`` replaces the progress term by a draw from U(0, 1) per segment, independent of the states (a
 null VLM that knows nothing, on the oracle's [0, 1] scale, with the same bias and noise): a method that
 gains from it has found task information somewhere other than the VLM.
 
-Its embeddings put that score on a circle: ``[s, sqrt(1 - s^2), 0, ...]`` with ``s = clip(score, -1, 1)``
-against the text embedding ``[1, 0, ...]``, so the cosine with the prompt is ``s`` and the cosine of two
-segments is ``cos(arccos s_i - arccos s_j)`` (close scores, similar segments). It lets every reward
+Its embeddings are unit vectors whose cosine with the text embedding ``[1, 0, ...]`` is the score
+``s = clip(score, -1, 1)``: ``[s, sqrt(1 - s^2) cos(a), sqrt(1 - s^2) sin(a), 0, ...]``, where the angle
+``a = clip_angle * (content - offset) / scale`` (degrees) turns with the unbiased content (progress plus noise)
+orthogonally to the text. So two clips' cosine follows their content, as a real VLM's clip-to-clip similarity
+does (0.04 .. 1 between no and full progress at the default 90 degrees), while each clip's text cosine keeps
+a real model's narrow range. ``clip_angle=0`` gives ``[s, sqrt(1 - s^2), 0, ...]``: clip cosines
+``cos(arccos s_i - arccos s_j)`` follow the scores alone (the earlier instrument's embedding, which at a
+cosine's range would make every pair of clips look alike). It lets every reward
 method run end to end where no VLM weights exist, and lets tests check what a method learns from a
 known signal, including a known view bias.
 """
@@ -27,6 +36,15 @@ import numpy as np
 from vlm.backbones.base import VideoTextBackbone
 
 LABEL = "synthetic (test instrument, not a VLM)"
+VLM_OFFSET = 0.20
+"""Default score of a segment with no progress: a cosine where ViCLIP's and CLIP's video/image-text similarities
+of a scene and its prompt lie (about 0.15-0.35; their contrastive logit scale is 100, so 0.04 apart is already
+e^4 = 55:1 odds)."""
+VLM_SPAN = 0.04
+"""Default score added by full progress: the few hundredths by which a real VLM's cosine separates a failed from
+a successful clip."""
+CLIP_ANGLE = 90.0
+"""Default angle (degrees) the clip embeddings turn from no to full progress, orthogonal to the text."""
 
 
 class SyntheticBackbone(VideoTextBackbone):
@@ -40,28 +58,33 @@ class SyntheticBackbone(VideoTextBackbone):
     image_size = 0
 
     def __init__(self, progress: Callable[[np.ndarray], np.ndarray], *, view_bias: Mapping[str, float] | None = None,
-                 default_bias: float = 0.0, noise: float = 0.0, scale: float = 1.0, offset: float = 0.0, seed: int = 0,
-                 embed_dim: int = 2, view_embedding: float = 0.0,
+                 default_bias: float = 0.0, noise: float = 0.0, scale: float = VLM_SPAN, offset: float = VLM_OFFSET,
+                 clip_angle: float = CLIP_ANGLE, seed: int = 0, embed_dim: int = 3, view_embedding: float = 0.0,
                  views: Sequence[str] = ("az000", "az090", "az180", "az270"), null: bool = False) -> None:
         super().__init__()
-        if embed_dim < 2:
-            raise ValueError("the synthetic backbone needs embed_dim >= 2")
+        if embed_dim < 2 or (clip_angle and embed_dim < 3):
+            raise ValueError(f"the synthetic backbone needs embed_dim >= {3 if clip_angle else 2} "
+                             f"(got {embed_dim}; clip_angle {clip_angle:g})")
+        if not scale > 0:
+            raise ValueError(f"scale must be > 0, got {scale}")
         if noise < 0:
             raise ValueError(f"noise must be >= 0, got {noise}")
         self.progress = progress
         self.view_bias = dict(view_bias or {})
         self.default_bias, self.noise = float(default_bias), float(noise)
-        self.scale, self.offset = float(scale), float(offset)
+        self.scale, self.offset, self.clip_angle = float(scale), float(offset), float(clip_angle)
         if view_embedding < 0:
             raise ValueError(f"view_embedding must be >= 0, got {view_embedding}")
         self.view_embedding, self.views = float(view_embedding), tuple(views)
-        if self.view_embedding and embed_dim < 2 + len(self.views):
-            embed_dim = 2 + len(self.views)
+        self.first_view_axis = 3 if self.clip_angle else 2
+        if self.view_embedding and embed_dim < self.first_view_axis + len(self.views):
+            embed_dim = self.first_view_axis + len(self.views)
         self.seed, self.embed_dim, self.null = seed, embed_dim, bool(null)
         self.rng = np.random.default_rng(seed)
         what = "U(0,1) [null: no task knowledge]" if self.null else "progress"
         self.description = (f"{LABEL}: score = {self.offset:g} + {self.scale:g}*{what} + bias[view] "
-                            f"+ {self.noise:g}*N(0,1); bias {self.view_bias or {}} (others {self.default_bias:g})")
+                            f"+ {self.noise:g}*N(0,1); bias {self.view_bias or {}} (others {self.default_bias:g}); "
+                            f"clip angle {self.clip_angle:g} deg")
 
     @property
     def display_name(self) -> str:
@@ -94,23 +117,31 @@ class SyntheticBackbone(VideoTextBackbone):
         content = self.offset + self.scale * prog + self.noise * self.rng.standard_normal(b)
         score = content + bias
         if not self.view_embedding:
-            return self.score_embedding(score), score.astype(np.float32)
+            return self.score_embedding(score, content), score.astype(np.float32)
         return self.content_view_embedding(content, views), score.astype(np.float32)
 
     def content_view_embedding(self, content: np.ndarray, views: Sequence[str]) -> np.ndarray:
-        """Like a real VLM's: the unbiased content on the first two axes plus ``view_embedding`` times a
+        """Like a real VLM's: the unbiased content on the first axes plus ``view_embedding`` times a
         one-hot of the view (same-view clips look alike), normalised. The score keeps the view bias."""
-        emb = self.score_embedding(content).astype(np.float64)
+        emb = self.score_embedding(content, content).astype(np.float64)
         for k, v in enumerate(views):
             if v in self.views:
-                emb[k, 2 + self.views.index(v)] = self.view_embedding
+                emb[k, self.first_view_axis + self.views.index(v)] = self.view_embedding
         return (emb / np.linalg.norm(emb, axis=1, keepdims=True)).astype(np.float32)
 
-    def score_embedding(self, score: np.ndarray) -> np.ndarray:
-        """Unit vectors whose cosine with the text embedding is clip(score, -1, 1)."""
+    def score_embedding(self, score: np.ndarray, content: np.ndarray | None = None) -> np.ndarray:
+        """Unit vectors whose cosine with the text embedding is clip(score, -1, 1), turned by the content's angle
+        orthogonally to the text (see the module docstring; ``content`` None: the score's own)."""
         s = np.clip(np.asarray(score, dtype=np.float64), -1.0, 1.0)
         emb = np.zeros((s.shape[0], self.embed_dim), dtype=np.float32)
-        emb[:, 0], emb[:, 1] = s, np.sqrt(1.0 - s**2)
+        rest = np.sqrt(1.0 - s**2)
+        emb[:, 0] = s
+        if not self.clip_angle:
+            emb[:, 1] = rest
+            return emb
+        c = np.asarray(score if content is None else content, dtype=np.float64)
+        angle = np.deg2rad(self.clip_angle * (c - self.offset) / self.scale)
+        emb[:, 1], emb[:, 2] = rest * np.cos(angle), rest * np.sin(angle)
         return emb
 
     def encode_text(self, texts: Sequence[str]) -> np.ndarray:
@@ -131,7 +162,8 @@ class SyntheticBackbone(VideoTextBackbone):
 
     def info(self) -> dict:
         return {**super().info(), "label": LABEL, "view_bias": self.view_bias, "default_bias": self.default_bias,
-                "noise": self.noise, "scale": self.scale, "offset": self.offset, "seed": self.seed,
+                "noise": self.noise, "scale": self.scale, "offset": self.offset, "clip_angle": self.clip_angle,
+                "seed": self.seed,
                 "view_embedding": self.view_embedding, "null": self.null}
 
 
