@@ -140,7 +140,8 @@ def refit_cost() -> None:
         t0 = time.perf_counter()
         out = fit(model, opt, data, s, rng, done)
         dt = time.perf_counter() - t0
-        print(f"{label}: {dt:.1f} s, {out['updates']} updates ({1000 * dt / out['updates']:.1f} ms each), "
+        steps = out["gradient_steps"]
+        print(f"{label}: {dt:.1f} s, {steps} updates ({1000 * dt / steps:.1f} ms each), "
               f"{out['epochs']} epochs", flush=True)
 
 

@@ -207,7 +207,7 @@ class MVR(RewardMethod):
         t0 = time.perf_counter()
         result = fit(self.model, self.optimizer, self.dataset, self.settings, self.rng, self.fit_updates)
         metrics["fit_s"] = time.perf_counter() - t0
-        self.fit_updates += int(result["updates"])
+        self.fit_updates += int(result["gradient_steps"])
         metrics.update({k: float(v) for k, v in result.items()})
         metrics["fit_updates_total"] = float(self.fit_updates)
         self.refresh()

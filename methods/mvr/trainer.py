@@ -115,7 +115,7 @@ def fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentDa
     Early stopping (and the choice of the best weights) starts once ``updates_done`` (the gradient steps of
     earlier fits) plus this fit's reach ``s.min_updates``; before that every epoch trains (MVR's code: its
     first fit runs at least 10,000 updates). ``model`` (and so the optimiser's state) must already be on
-    ``s.device``. The result's ``updates`` counts this fit's gradient steps.
+    ``s.device``. The result's ``gradient_steps`` counts this fit's steps.
     """
     device = select_device(s.device)
     if device.type != "cpu":
@@ -180,7 +180,7 @@ def _fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentD
     else:  # the minimum was not reached within max_epochs: the last weights are the fit
         best = (vloss, None, epoch)
     model.train(False)
-    out: dict[str, Any] = {"epochs": epoch, "updates": updates, "train_segments": len(train_idx),
+    out: dict[str, Any] = {"epochs": epoch, "gradient_steps": updates, "train_segments": len(train_idx),
                            "val_segments": len(val_idx), **{f"train_{k}": v for k, v in last_terms.items()}}
     if val is not None:
         with torch.no_grad():

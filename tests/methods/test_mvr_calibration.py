@@ -106,7 +106,7 @@ def test_the_paper_literal_variant_reproduces_the_earlier_fit_to_the_digit() -> 
     s = FitSettings.from_config(cfg.mvr, segments_per_batch=8, pairs_per_epoch=2560, max_epochs=12, patience=3,
                                 val_fraction=0.1, device="cpu")
     out = fit(model, opt, data, s, np.random.default_rng(11))
-    assert (out["epochs"], out["best_epoch"], out["updates"]) == (12, 9, 120)
+    assert (out["epochs"], out["best_epoch"], out["gradient_steps"]) == (12, 9, 120)
     assert out["val_loss"] == pytest.approx(1.1927052736282349, abs=1e-6)
     with torch.no_grad():
         f = model(torch.from_numpy(states[:5, 0])).numpy()
@@ -129,7 +129,7 @@ def test_early_stopping_waits_for_the_minimum_updates_over_all_fits() -> None:
     free = run(0, 0)
     assert free["epochs"] < 30
     held = run(250, 0)
-    assert held["epochs"] >= 25 and held["updates"] == 10 * held["epochs"]
+    assert held["epochs"] >= 25 and held["gradient_steps"] == 10 * held["epochs"]
     later = run(250, 250)  # an earlier fit already did the minimum: early stopping from the first epoch
     assert later["epochs"] == free["epochs"]
     never = run(10**6, 0)  # the minimum out of reach: max_epochs ends the fit, with the last weights
