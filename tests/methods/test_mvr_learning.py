@@ -35,8 +35,8 @@ def learn(use_reg, seed, bias=BIAS, n_train=200):
     def progress(states):
         return np.tanh(states @ u)
 
-    # the instrument in its earlier 0..1 units and MVR at the paper-literal calibration: the property of L_reg
-    # measured here (less view bias) was established there; the calibration's own checks are test_mvr_calibration
+    # the instrument in its earlier 0..1 units and MVR at the paper-literal calibration: where this property of L_reg
+    # holds; at the code's calibration (tau 0.1) its advantage vanishes (benchmarks/l_reg_view_bias.py, RESULTS)
     vlm = SyntheticBackbone(progress, view_bias=bias, noise=0.02, seed=seed, view_embedding=0.5, views=VIEWS,
                             scale=1.0, offset=0.0, clip_angle=0.0, embed_dim=2)
     train_states = make_segments(n_train, rng, u)
