@@ -243,3 +243,7 @@ def test_run_ids_change_only_where_behaviour_did() -> None:
     units_only = cfg(**{**earlier, "vlm.synthetic_offset": 0.20, "vlm.synthetic_span": 0.04,
                         "vlm.synthetic_clip_angle": 90.0})
     assert config_digest(units_only) != config_digest(old)
+    # VLM-RM at its earlier weight and raw fit: the earlier id; its new defaults: a new one
+    vlm_rm = cfg(method="vlm-rm", **{"vlm_rm.weight": 0.1, "vlm_rm.standardize_targets": False})
+    assert config_digest(vlm_rm) == config_digest(_without(vlm_rm, "vlm_rm.standardize_targets"))
+    assert config_digest(cfg(method="vlm-rm")) != config_digest(vlm_rm)
