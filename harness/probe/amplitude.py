@@ -13,14 +13,15 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from harness.probe.metrics import spearman
+from harness.probe.scoring import episode_record
 from harness.probe.sets import ProbeEpisode, ProbeSet
-from methods.base import Episode, RewardMethod, Segment
+from methods.base import RewardMethod, Segment
 
 
 @dataclass
@@ -79,11 +80,6 @@ def _groups(episodes: Sequence[ProbeEpisode]) -> tuple[np.ndarray, np.ndarray, s
             best)
 
 
-def _episode(ep: ProbeEpisode, index: int) -> Episode:
-    return Episode(index=index, env_rank=0, observations=ep.observations, task_rewards=ep.task_rewards,
-                   successes=ep.successes, physics=ep.physics, scene=ep.scene, end_step=0)
-
-
 def amplitude(probe: ProbeSet, method: RewardMethod, segments: Sequence[list[Segment]] | None,
               update_step: int | None) -> Amplitude:
     """The reward term ``method`` hands the agent on ``probe``.
@@ -101,7 +97,7 @@ def amplitude(probe: ProbeSet, method: RewardMethod, segments: Sequence[list[Seg
     fed = segments is not None
     if segments is not None:
         for i, (ep, segs) in enumerate(zip(eps, segments, strict=True)):
-            record = _episode(ep, i)
+            record = episode_record(ep, i)
             method.on_episode(record)
             if segs:
                 method.on_segments(record, list(segs))
@@ -135,11 +131,3 @@ def amplitude(probe: ProbeSet, method: RewardMethod, segments: Sequence[list[Seg
                          spearman(bonuses[ok], progress[ok]), True, seconds,
                          "one bonus on the final transition", label)
     return Amplitude(probe.task, "none", shape.weight, note="the method adds no VLM term the probe can measure")
-
-
-def shaped_term(method: RewardMethod) -> Callable[[np.ndarray], np.ndarray] | None:
-    """weight * reward(s) of a per-step method (the term eq. (8) adds), else None."""
-    if not method.shape.per_step:
-        return None
-    w = method.shape.weight
-    return lambda states: w * np.asarray(method.reward(np.asarray(states, np.float32)), np.float64)

@@ -52,7 +52,6 @@ class TabulatedReward:
         for lo in range(0, points, 512):  # bounded memory for large reference sets
             self.values[lo:lo + 512] = direct_r_vlm(self.grid[lo:lo + 512], ref, temperature, floor)
         self.f_ref = ref
-        self.temperature, self.floor = float(temperature), float(floor)
 
     def __call__(self, f_states: np.ndarray) -> np.ndarray:
         return np.interp(np.asarray(f_states, np.float64), self.grid, self.values).astype(np.float32)

@@ -144,8 +144,13 @@ def _fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentD
     bad = 0
     epoch = 0
     updates = 0
-    vloss = float("nan")
     last_terms: dict[str, float] = {}
+
+    def val_loss() -> float:
+        model.train(False)
+        with torch.no_grad():
+            return float(relevance_loss(model, *val, *val_pairs, s)[0])  # type: ignore[misc]
+
     for epoch in range(1, s.max_epochs + 1):
         model.train()
         n_batches = steps_per_epoch(len(train_idx), s)
@@ -164,11 +169,9 @@ def _fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentD
             if s.min_updates and ready:
                 break
             continue
-        model.train(False)
-        with torch.no_grad():
-            vloss = float(relevance_loss(model, *val, *val_pairs, s)[0])  # type: ignore[misc]
-        if not ready:
+        if not ready:  # no validation before early stopping may act: nothing would read it
             continue
+        vloss = val_loss()
         if vloss < best[0] - 1e-6:
             best, bad = (vloss, copy.deepcopy(model.state_dict()), epoch), 0
         else:
@@ -177,8 +180,8 @@ def _fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentD
                 break
     if best[1] is not None:
         model.load_state_dict(best[1])
-    else:  # the minimum was not reached within max_epochs: the last weights are the fit
-        best = (vloss, None, epoch)
+    elif val is not None:  # the minimum was not reached within max_epochs: the last weights are the fit
+        best = (val_loss(), None, epoch)
     model.train(False)
     out: dict[str, Any] = {"epochs": epoch, "gradient_steps": updates, "train_segments": len(train_idx),
                            "val_segments": len(val_idx), **{f"train_{k}": v for k, v in last_terms.items()}}

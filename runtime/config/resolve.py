@@ -80,9 +80,9 @@ def resolve_config(
     if isinstance(agent_name, str) and agent_name in AGENTS:  # a bad name fails below, listing the choices
         cfg = apply_overrides(cfg, {f"agent.{k}": v for k, v in AGENTS.get(agent_name).preset.items()})
     variant = merged.get("variant", cfg.variant)
-    info = METHODS.info(method)
-    if isinstance(variant, str) and info.preset(variant):  # a bad variant fails in validate, listing the choices
-        cfg = apply_overrides(cfg, info.preset(variant))
+    preset = METHODS.info(method).preset(variant) if isinstance(variant, str) else {}
+    if preset:  # a bad variant has none, and fails in validate, listing the choices
+        cfg = apply_overrides(cfg, preset)
     budget = merged.get("budget", cfg.budget)
     if budget not in BUDGETS:
         raise ConfigError(f"budget={budget!r} is not valid; choose one of: {', '.join(BUDGETS)}")
