@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from difflib import get_close_matches
 from typing import Generic, TypeVar
@@ -14,14 +14,20 @@ class UnknownNameError(KeyError):
     """A registry lookup with a name that is not registered; the message lists what exists."""
 
     def __init__(self, kind: str, name: str, choices: list[str], plural: str | None = None) -> None:
-        near = get_close_matches(name, choices, n=1)
-        hint = f" Did you mean {near[0]!r}?" if near else ""
+        near = near_name(name, choices)
+        hint = f" Did you mean {near!r}?" if near else ""
         self.kind, self.name, self.choices = kind, name, choices
         many = plural or plural_of(kind)
         super().__init__(f"unknown {kind} {name!r}; valid {many}: {', '.join(choices) or '(none)'}.{hint}")
 
     def __str__(self) -> str:  # KeyError quotes its message; we want it plain
         return str(self.args[0])
+
+
+def near_name(name: str, choices: Iterable[str]) -> str | None:
+    """The choice closest to a misspelt ``name`` (difflib, similarity >= 0.6), or None: the "did you mean"."""
+    near = get_close_matches(name, list(choices), n=1)
+    return near[0] if near else None
 
 
 def plural_of(noun: str) -> str:

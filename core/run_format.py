@@ -22,6 +22,9 @@ UPDATES_FILE = "updates.csv"
 """One row per reward-model update."""
 SUMMARY_FILE = "summary.json"
 """Written last: the run is complete."""
+SUMMARY_NO_OP = "no_op"
+"""`SUMMARY_FILE`'s key for a VLM method that never acted: a one-line reason (``"mvr never filmed an episode: ..."``)
+when the run's reward method never filmed, never fitted or never changed the reward; absent or null otherwise."""
 EVAL_COLUMNS = ("step", "return_mean", "return_std", "success_rate", "episodes")
 """The first columns of `EVAL_FILE`, in this order; the method's own statistics follow."""
 META_SCHEMA = 2
@@ -41,7 +44,8 @@ DAMAGED_PREFIX = "checkpoint.damaged-"
 TRASH_PREFIX = ".deleting-"
 """A superseded checkpoint renamed out of the way before it is deleted (a kill mid-delete leaves no half copy)."""
 LOCK_FILE = ".lock"
-"""In every run directory a process trained in: flock'ed while it trains, holding ``<pid> <host>``."""
+"""In every run directory a process trained in: flock'ed while it trains, holding ``<pid> <host>``; emptied when the
+lock is released (the file stays; a killed process leaves its line but no flock, which reads as free)."""
 
 
 class TableError(ValueError):

@@ -1,25 +1,24 @@
-"""The ``harness`` command line: list, run, show, config (and weights, sweep, report as they land)."""
+"""The ``harness`` command line: list, run, show, config, report, analyze, inspect, sweep, probe, doctor, weights.
+
+The parser is built from light modules only, and only the chosen command's module is imported (a run's torch, JAX
+and MuJoCo after parsing), so ``harness --help`` and ``harness list`` answer at once; `LAZY_COMMANDS` stand in for
+the commands whose arguments come from heavy packages until one of them is chosen.
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from core.assets import AssetError
-from core.config import ConfigError, parse_set_args, to_dict, writable_dir
-from core.registry import UnknownNameError
-from harness.files_cli import one_line
-from runtime.config import AGENT_NAMES, all_keys, resolve_config
-from runtime.runs import RunDirError
-from vlm.backbones.checkpoint import WeightsFileError
-from vlm.backbones.weights import MissingWeightsError
-
-LIST_KINDS = ("suites", "tasks", "methods", "variants", "agents", "backbones", "encoders")
+from core.config import parse_set_args, writable_dir
+from harness.cli_errors import CliError, error_text, user_errors
+from harness.config_cli import add_config_cli, cmd_config
+from harness.list_cli import add_list_cli, cmd_list
+from runtime.agent_kinds import agent_names
 
 EPILOG = """examples:
   harness list tasks --suite cw10
@@ -30,13 +29,10 @@ EPILOG = """examples:
   harness analyze runs/cw10/window-close/mvr/seed0 --episodes 100   # reward-quality tables, |r_VLM| decay
   harness inspect runs/cw10/window-close/mvr/seed0 --k 8             # top/bottom-ranked frames, D_ref strips
   harness config                                                        # every --set key with its default
+  harness config mvr.                                                   # those containing mvr. (or a glob)
   harness probe --task window-close --method mvr --backbone synthetic   # a reward's signal, before any RL
   harness doctor                    # devices, GL, weights, assets and versions a run here would use; what is missing
 """
-
-
-class CliError(Exception):
-    """A user error: printed as one line, exit status 2."""
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -62,7 +58,16 @@ def _int_at_least(low: int, what: str) -> Callable[[str], int]:
     return parse
 
 
-def _parser() -> argparse.ArgumentParser:
+LAZY_COMMANDS = {
+    "sweep": "run a grid of runs (tasks x methods x variants x seeds...) locally or on Ray",
+    "probe": "judge a reward method's signal on scripted episodes of known progress, before any RL",
+}
+"""Commands whose parser needs a heavy package (the sweep's, the probe's), with their one-line help: until one is
+chosen, ``harness --help`` lists it from here and imports nothing of it."""
+
+
+def _parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every command; of `LAZY_COMMANDS`, only ``command`` gets its arguments (the others a stub)."""
     p = OneLineParser(
         prog="harness", description="mvr-harness: train and evaluate RL agents with VLM rewards.",
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -70,9 +75,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
-    ls = sub.add_parser("list", help="list suites, tasks, methods, variants, agents, backbones or encoders")
-    ls.add_argument("kind", nargs="?", default="tasks", choices=LIST_KINDS, help="what to list (default: tasks)")
-    ls.add_argument("--suite", help="only the tasks of this suite")
+    add_list_cli(sub)
 
     run = sub.add_parser("run", help="train and evaluate one run (or every task of a suite)",
                          formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -85,7 +88,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--steps", type=int, default=None, help="total environment steps (default: the budget's)")
     run.add_argument("--budget", choices=("paper", "smoke", "custom"), default=None,
                      help="paper: the task's paper budget; smoke: a few thousand steps")
-    run.add_argument("--agent", choices=AGENT_NAMES, default=None,
+    run.add_argument("--agent", choices=agent_names(), default=None,
                      help="agent (default tqc; harness list agents)")
     run.add_argument("--backend", choices=("sbx", "sb3"), default=None, help="agent implementation (default sbx)")
     run.add_argument("--backbone", default=None, help="VLM backbone for VLM methods (harness list backbones)")
@@ -98,10 +101,7 @@ def _parser() -> argparse.ArgumentParser:
     show = sub.add_parser("show", help="config, progress, last evaluation and status of a run directory")
     show.add_argument("run_dir", help="a run directory (or a folder of them)")
 
-    cfg = sub.add_parser("config", help="list every config key with its default and meaning, or resolve one")
-    cfg.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE")
-    cfg.add_argument("--config", default=None, help="TOML or JSON file of overrides")
-    cfg.add_argument("--resolved", action="store_true", help="print the resolved config as JSON")
+    add_config_cli(sub)
 
     rep = sub.add_parser("report", help="tables, aggregate metrics and plots from run directories",
                          formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -112,7 +112,8 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--with-references", default=None,
                      help="published reference rows beside ours: paper, tdmpc2, humanoidbench, simbav2, published, all")
     rep.add_argument("--check", action="store_true",
-                     help="fail when a cell has fewer seeds than --min-seeds, or mixes env versions or budgets")
+                     help="fail when a cell has fewer seeds than --min-seeds, mixes env versions or budgets, "
+                          "or holds runs whose VLM reward never acted")
     rep.add_argument("--min-seeds", type=_int_at_least(1, "seeds per cell"), default=None,
                      help="seeds each reported cell must have")
     rep.add_argument("--at-step", type=_int_at_least(0, "an environment step"), default=None,
@@ -120,6 +121,14 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--normalise", default="max-return", choices=("max-return", "random-success"),
                      help="returns as scores for aggregates and profiles: return / max_return (default, the paper's) "
                           "or (R - R_random) / (R_success_bar - R_random) (HumanoidBench, SimBa)")
+    rep.add_argument("--metric", default="auto", choices=("auto", "return", "success"),
+                     help="what tables, curves and aggregates show: each task's own metric, episode returns "
+                          "(eval.csv return_mean, on any suite) or success rates (tasks with a success flag)")
+    rep.add_argument("--wandb", action="store_true",
+                     help="also log the report's figures and tables to a W&B run (needs --out; adds png)")
+    rep.add_argument("--wandb-project", default="mvr-harness", help="W&B project of --wandb")
+    rep.add_argument("--wandb-mode", default="offline", choices=("offline", "online"),
+                     help="offline: under OUT/wandb, for a later `wandb sync`")
 
     ana = sub.add_parser("analyze", help="reward-signal quality of trained runs: the paper's correlation tables and "
                                          "the |r_VLM| decay", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
@@ -147,26 +156,38 @@ def _parser() -> argparse.ArgumentParser:
                      help="chosen states of one episode are at least this many steps apart")
     ins.add_argument("--out", default=None, help="output folder (default: RUN_DIR/inspect)")
 
-    from harness.sweep import SWEEP_EPILOG, add_sweep_arguments
+    if command == "sweep":
+        from harness.sweep import SWEEP_EPILOG, add_sweep_arguments
 
-    swp = sub.add_parser("sweep", help="run a grid of runs (tasks x methods x variants x seeds...) locally or on Ray",
-                         description="Expand a grid to runs with stable ids, skip complete ones, run the rest.",
-                         epilog=SWEEP_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_sweep_arguments(swp)
+        swp = sub.add_parser("sweep", help=LAZY_COMMANDS["sweep"],
+                             description="Expand a grid to runs with stable ids, skip complete ones, run the rest.",
+                             epilog=SWEEP_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+        add_sweep_arguments(swp)
+    else:
+        sub.add_parser("sweep", help=LAZY_COMMANDS["sweep"])
 
-    _add_optional_commands(sub)
+    _add_optional_commands(sub, command)
     return p
 
 
-def _add_optional_commands(sub: Any) -> None:
-    """The file commands (assets, weights), doctor and probe."""
+def _add_optional_commands(sub: Any, command: str | None) -> None:
+    """The file commands (assets, weights), doctor and probe (a stub unless it is ``command``)."""
     from harness.doctor import add_doctor_cli
     from harness.files_cli import add_file_commands
-    from harness.probe.command import add_probe_cli
 
     add_file_commands(sub)
     add_doctor_cli(sub)
-    add_probe_cli(sub)
+    if command == "probe":
+        from harness.probe.command import add_probe_cli
+
+        add_probe_cli(sub)
+    else:
+        sub.add_parser("probe", help=LAZY_COMMANDS["probe"])
+
+
+def command_of(argv: Sequence[str]) -> str | None:
+    """The command an argv names: its first word that is not an option (the top-level parser takes only -h)."""
+    return next((a for a in argv if not a.startswith("-")), None)
 
 
 RUN_FLAG_KEYS = (("method", "method"), ("variant", "variant"), ("suite", "suite"), ("task", "task"), ("seed", "seed"),
@@ -177,7 +198,8 @@ RUN_FLAG_KEYS = (("method", "method"), ("variant", "variant"), ("suite", "suite"
 
 def _same_value(key: str, a: Any, b: Any) -> bool:
     """``a`` and ``b`` are one value of ``key`` once parsed to its type (``1000`` and ``1_000`` are)."""
-    from core.config import parse_value
+    from core.config import ConfigError, parse_value
+    from runtime.config import all_keys
 
     typ = next((t for k, t, _, _ in all_keys() if k == key), str)
     try:
@@ -202,42 +224,10 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     return o
 
 
-def cmd_list(args: argparse.Namespace) -> int:
-    import tasks
-    from methods import METHODS
-    from runtime.agents import AGENTS
-
-    rows: list[tuple[str, str]] = []
-    if args.kind == "suites":
-        rows = [(e.name, e.description) for e in tasks.SUITES.entries()]
-    elif args.kind == "tasks":
-        specs = tasks.suite_tasks(args.suite) if args.suite else [e.obj for e in tasks.TASKS.entries()]
-        rows = [(t.key, f"{t.metric:<7} {t.paper_budget:>10,} steps  \"{t.prompt}\"") for t in specs]
-    elif args.kind == "methods":
-        rows = [(e.name, e.description) for e in METHODS.entries()]
-    elif args.kind == "variants":
-        rows = [(i.name, ", ".join(i.variants) or "(none)") for i in METHODS.infos()]
-    elif args.kind == "agents":
-        rows = [(e.name, e.description) for e in AGENTS.entries()]
-    elif args.kind == "backbones":
-        try:
-            from vlm.backbones import BACKBONES
-        except ImportError:
-            raise CliError("no backbones are installed in this version of the harness") from None
-        rows = [(e.name, e.description) for e in BACKBONES.entries()]
-    elif args.kind == "encoders":
-        from vlm.encoders import CLIP_PATTERN, ENCODERS
-
-        rows = [(e.name, e.description) for e in ENCODERS.entries()]
-        rows.append((CLIP_PATTERN, "open_clip image tower of any CLIP backbone, normalised (obs.visual=clip:...)"))
-    width = max((len(r[0]) for r in rows), default=0)
-    for name, desc in rows:
-        print(f"{name:<{width}}  {desc}")
-    return 0
-
-
 def cmd_run(args: argparse.Namespace) -> int:
     import tasks
+    from runtime.config import resolve_config
+    from runtime.stops import EXIT_STOPPED, stop_on_signals
     from runtime.training import train
 
     overrides = _overrides(args)
@@ -245,26 +235,24 @@ def cmd_run(args: argparse.Namespace) -> int:
     task = overrides.get("task")
     task_names = [str(task)] if task else [t.name for t in tasks.suite_tasks(suite)]
     results = []
-    for name in task_names:
-        spec = tasks.get_task(suite, name)
-        cfg = resolve_config({**overrides, "task": name}, args.config, paper_budget=spec.paper_budget)
-        results.append(train(cfg, force=args.force))
+    stopped = False
+    with stop_on_signals() as stop:  # one request for every task: a stop after a task's end starts no other
+        for i, name in enumerate(task_names):
+            spec = tasks.get_task(suite, name)
+            cfg = resolve_config({**overrides, "task": name}, args.config, paper_budget=spec.paper_budget)
+            results.append(train(cfg, force=args.force))
+            if stop.signal is not None and i + 1 < len(task_names):
+                print(f"[stop] {stop.signal}: {name} is complete; not started: {', '.join(task_names[i + 1:])} "
+                      "(rerun the same command to go on)", file=sys.stderr)
+                stopped = True
+                break
     for r in results:
         final = ", ".join(f"{k}={v:.3f}" for k, v in r.final.items() if v is not None)
         print(f"[{r.status}] {r.path}  steps={r.steps}  {final}")
+        if r.no_op:
+            print(f"[no-op] {r.path}: {r.no_op}")
     print(f"results: {', '.join(str(r.path) for r in results)}  (harness show DIR for details)")
-    return 0
-
-
-def cmd_config(args: argparse.Namespace) -> int:
-    if args.resolved or args.sets or args.config:
-        cfg = resolve_config(parse_set_args(args.sets), args.config)
-        print(json.dumps(to_dict(cfg), indent=2))
-        return 0
-    for key, _typ, default, doc in all_keys():
-        shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
-        print(f"{key:<40} {str(shown):<12} {doc}")
-    return 0
+    return EXIT_STOPPED if stopped else 0  # a stop that came as the last run completed left nothing undone
 
 
 def cmd_show(args: argparse.Namespace) -> int:
@@ -279,16 +267,32 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     if args.out is not None:
         writable_dir("--out", args.out)
+    formats = list(args.formats or ["md"])
+    if args.wandb:
+        if args.out is None:
+            raise CliError("--wandb logs the report's files and needs --out DIR to write them")
+        formats += [f for f in ("md", "csv", "png") if f not in formats]
     try:
         result = build_report(Path(args.runs_dir), Path(args.out) if args.out else None,
-                              formats=tuple(args.formats or ["md"]), with_references=args.with_references,
+                              formats=tuple(formats), with_references=args.with_references,
                               check=args.check, min_seeds=args.min_seeds, at_step=args.at_step,
-                              normalisation=args.normalise)
+                              normalisation=args.normalise, metric=args.metric)
     except (ValueError, KeyError, FileNotFoundError, NotADirectoryError) as err:
         raise CliError(str(err).strip("'\"")) from None
     print(result.markdown)
     for path in result.paths:
         print(f"wrote {path}", file=sys.stderr)
+    if args.wandb:
+        from harness.report_wandb import ReportWandbError, log_report
+
+        config = {"runs_dir": str(Path(args.runs_dir).resolve()), "metric": args.metric, "at_step": args.at_step,
+                  "normalise": args.normalise, "min_seeds": args.min_seeds, "with_references": args.with_references}
+        try:
+            where = log_report(result.paths, result.markdown, Path(args.out), config=config,
+                               project=args.wandb_project, mode=args.wandb_mode)
+        except ReportWandbError as err:
+            raise CliError(str(err)) from None
+        print(f"W&B ({args.wandb_mode}): {where}", file=sys.stderr)
     return 0
 
 
@@ -335,21 +339,25 @@ COMMANDS = {"list": cmd_list, "run": cmd_run, "show": cmd_show, "config": cmd_co
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = _parser(command_of(argv)).parse_args(argv)
     handler = COMMANDS.get(args.command) or getattr(args, "handler", None)
     try:
         return int(handler(args) or 0)
-    except (ConfigError, UnknownNameError, RunDirError, CliError, MissingWeightsError, WeightsFileError,
-            AssetError) as err:
+    except user_errors() as err:  # evaluated only when an exception comes
         if os.environ.get("MVR_HARNESS_DEBUG"):
             raise
-        text = one_line(err) if isinstance(err, MissingWeightsError) else str(err)
-        print(f"harness {args.command}: error: {_one_line(text)}", file=sys.stderr)
+        print(f"harness {args.command}: error: {_one_line(error_text(err, args.command))}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("\ninterrupted: rerun the same command to resume from the last checkpoint", file=sys.stderr)
+    except KeyboardInterrupt:  # outside a run's training (a run's stop is a RunStopped)
+        print(f"\nharness {args.command}: interrupted", file=sys.stderr)
         return 130
     except Exception as err:  # a bug or an unforeseen failure: still one line, the traceback on request
+        from runtime.stops import RunStopped  # (imported by then: only a run raises it)
+
+        if isinstance(err, RunStopped):  # a signal's stop: what was kept, and the stop's exit status
+            print(f"\n[stopped] {err}", file=sys.stderr)
+            return err.exit_code
         if os.environ.get("MVR_HARNESS_DEBUG"):
             raise
         print(f"harness {args.command}: error: {type(err).__name__}: {_one_line(str(err))} "

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from core.config import ConfigError
 from core.registry import UnknownNameError
+from core.run_format import SUMMARY_NO_OP
 from runtime.agents import agent_kind
 from runtime.config import from_dict
 from runtime.runs import RunDir, RunDirError, column_name, latest_checkpoint, lock_holder, read_json
@@ -63,6 +64,8 @@ def show_one(path: Path) -> str:
         )
     else:
         lines.append("last eval  none yet")
+    if run.is_complete() and (no_op := read_json(run.summary_path).get(SUMMARY_NO_OP)):
+        lines.append(f"no-op      {no_op}")
     recordings = sorted((path / "recordings").glob("*.mcap")) if (path / "recordings").is_dir() else []
     if recordings:
         lines.append(f"recordings {len(recordings)} MCAP files in {path / 'recordings'}")
@@ -87,5 +90,7 @@ def show(path: Path) -> str:
             last = f"success {rows[-1]['success_rate']:.2f} return {rows[-1]['return_mean']:.1f}" if rows else "-"
         except RunDirError:
             last = "eval.csv is damaged"
+        if RunDir(r).is_complete() and read_json(RunDir(r).summary_path).get(SUMMARY_NO_OP):
+            last += "  (VLM reward never acted: harness show RUN_DIR says why)"
         out.append(f"{str(r.relative_to(path)):<60} {status:<28} {done:>10,}/{total:<10,} {last}")
     return "\n".join(out)

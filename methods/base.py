@@ -9,6 +9,7 @@ Methods never import the runtime; they read the run's config through the attribu
 
 from __future__ import annotations
 
+import importlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -311,8 +312,8 @@ class MethodInfo:
     """A method's registration: everything the runtime and the sweeps need to know about it."""
 
     name: str
-    cls: type[RewardMethod]
-    """The RewardMethod class, built as ``cls(cfg, task)``."""
+    target: type[RewardMethod] | str
+    """The RewardMethod class or its ``module:Class`` path, imported on first use of `cls` (a listing imports none)."""
     config: type | None = None
     """Its config section (a frozen dataclass whose ``SECTION`` names the dotted prefix), or None."""
     variants: tuple[str, ...] = ()
@@ -328,6 +329,14 @@ class MethodInfo:
     presets: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Variant -> the config values it sets (dotted keys), applied after the agent preset and before the budget
     preset, the config file and ``--set``, so config.json records what the variant ran with."""
+
+    @property
+    def cls(self) -> type[RewardMethod]:
+        """The RewardMethod class, built as ``cls(cfg, task)`` (imported now when registered by path)."""
+        if not isinstance(self.target, str):
+            return self.target
+        module, _, attr = self.target.partition(":")
+        return getattr(importlib.import_module(module), attr)  # type: ignore[no-any-return]
 
     def preset(self, variant: str | None) -> dict[str, Any]:
         """The config values ``variant`` sets ({} for none)."""
@@ -355,11 +364,11 @@ class MethodRegistry(Registry[MethodInfo]):
     def __init__(self) -> None:
         super().__init__("method")
 
-    def register(self, name: str, cls: type[RewardMethod], description: str = "", *,  # type: ignore[override]
+    def register(self, name: str, cls: type[RewardMethod] | str, description: str = "", *,  # type: ignore[override]
                  config: type | None = None, variants: tuple[str, ...] = (), title: str = "",
                  agent: AgentRule | None = None, presets: dict[str, dict[str, Any]] | None = None) -> MethodInfo:
-        """Register a method with its config section, variants (and the config values some of them set), report
-        title and agent rule."""
+        """Register a method (its class, or its ``module:Class`` path to import on first use) with its config
+        section, variants (and the config values some of them set), report title and agent rule."""
         if config is not None and not getattr(config, "SECTION", ""):
             raise ValueError(f"method {name!r}: config class {config.__name__} needs a SECTION class variable")
         unknown = sorted(set(presets or {}) - set(variants))

@@ -11,7 +11,6 @@ import copy
 import dataclasses
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -19,7 +18,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
-from core.config import MAX_BATCH, MAX_SIZE, MAX_WIDTH, at_most, in_range, non_negative, positive
+from methods.state_fit import StateModelFit
 
 
 @contextmanager
@@ -98,44 +97,6 @@ class NumpyMLP:
         if self.normalize:
             h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-12)
         return h.astype(np.float32)
-
-
-@dataclass(frozen=True)
-class StateModelFit:
-    """The state-model fields every comparison method's section shares (VLM-RM, RoboCLIP, FuRL): one copy.
-
-    The sections inherit it, so the keys stay ``vlm_rm.lr``, ``roboclip.patience``, ...; `fit_regression`
-    reads its fitting fields directly from the section.
-    """
-
-    update_every: int = 100_000
-    """Environment steps between refits of the state model (MVR's T_update); the buffer is relabeled after each."""
-    dataset_size: int = 20_000
-    """Capacity of the state model's dataset in rows (filmed states; oldest out first)."""
-    hidden: int = 512
-    """Hidden width of the state model (two hidden ReLU layers, like MVR's g_state)."""
-    lr: float = 5e-4
-    """AdamW learning rate of the state model."""
-    weight_decay: float = 1e-3
-    """AdamW weight decay of the state model."""
-    batch_size: int = 256
-    """Rows per gradient step of the state model's MSE fit."""
-    max_epochs: int = 50
-    """Upper bound on passes over the dataset per refit (early stopping usually ends sooner)."""
-    patience: int = 5
-    """Epochs without validation improvement before stopping."""
-    val_fraction: float = 0.05
-    """Held-out fraction of the filmed episodes for early stopping."""
-
-    def validate_fit(self, min_name: str) -> None:
-        """The checks of the shared fields, and that ``min_name`` (frames or episodes before the first fit) > 0."""
-        positive(self, "update_every", "dataset_size", "hidden", "batch_size", "max_epochs", "patience", min_name)
-        in_range(self, "val_fraction", 0.0, 0.5)
-        in_range(self, "lr", 0.0, 1.0, low_open=True)
-        non_negative(self, "weight_decay")
-        at_most(self, MAX_SIZE, "dataset_size")
-        at_most(self, MAX_WIDTH, "hidden")
-        at_most(self, MAX_BATCH, "batch_size")
 
 
 class RegressionData:

@@ -5,7 +5,7 @@ run directories only: task facts and method titles come from each run's ``meta.j
 ``tasks``, ``methods`` or ``harness``.
 """
 
-from reports.catalog import Catalog
+from reports.catalog import METRICS, Catalog
 from reports.checks import ReportCheckError, check_runs
 from reports.load import (
     MetaError,
@@ -41,7 +41,7 @@ from reports.suite import SuiteReport
 from reports.tables import Cell, Column, ResultTable, render, to_csv, to_latex, to_markdown
 
 __all__ = [
-    "FORMATS", "REFERENCE_SETS", "Catalog", "Cell", "Column", "Interval", "MetaError", "ReportCheckError",
+    "FORMATS", "METRICS", "REFERENCE_SETS", "Catalog", "Cell", "Column", "Interval", "MetaError", "ReportCheckError",
     "ReportResult", "ResultTable", "RunRecord", "Score", "SuiteReport", "TaskInfo", "aggregate_intervals",
     "aggregate_mean", "average_ranks", "build_report", "check_runs", "iqm",
     "load_reference", "load_run", "load_runs", "long_table", "normalised", "optimality_gap", "performance_profile",

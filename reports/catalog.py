@@ -10,6 +10,9 @@ from typing import Any
 from reports.load import RunRecord, TaskInfo
 from reports.normalisation import normalise, random_return
 
+METRICS = ("auto", "return", "success")
+"""What a report scores (``harness report --metric``): each task's own metric, episode returns, or success rates."""
+
 
 def _facts_key(facts: dict[str, Any]) -> tuple[Any, ...]:
     return facts["metric"], facts["max_return"], facts["success_bar"]
@@ -30,6 +33,8 @@ class Catalog:
     conflicts: dict[tuple[str, str], dict[tuple[Any, ...], list[Path]]] = field(default_factory=dict)
     normalisation: str = "max-return"
     """How `normalise` turns returns into scores (`reports.normalisation.NORMALISATIONS`)."""
+    metric: str = "auto"
+    """What `info` reports as each task's metric: ``auto`` (the task's own), ``return`` or ``success`` (`METRICS`)."""
 
     @classmethod
     def from_runs(cls, runs: Iterable[RunRecord]) -> Catalog:
@@ -54,7 +59,21 @@ class Catalog:
         except KeyError:
             known = ", ".join(f"{s}/{t}" for s, t in self.tasks) or "(none)"
             raise KeyError(f"no task facts for {suite}/{task}: no run of it here; tasks with runs: {known}") from None
-        return TaskInfo(metric=f["metric"], max_return=f["max_return"], success_bar=f["success_bar"])
+        metric = f["metric"] if self.metric == "auto" else self.metric
+        return TaskInfo(metric=metric, max_return=f["max_return"], success_bar=f["success_bar"])
+
+    def use_metric(self, metric: str) -> None:
+        """Score every task on ``metric`` (`METRICS`); ``success`` on a task without a success flag fails naming it."""
+        if metric not in METRICS:
+            raise ValueError(f"unknown metric {metric!r}; valid: {', '.join(METRICS)}")
+        if metric == "success":
+            flagless = [f"{s}/{t}" for (s, t), f in sorted(self.tasks.items()) if f["metric"] != "success"]
+            if flagless:
+                one = len(flagless) == 1
+                raise ValueError(f"metric 'success' needs a success flag, and {', '.join(flagless)} "
+                                 f"{'has' if one else 'have'} none (meta.json records metric 'return'); "
+                                 f"valid for {'it' if one else 'them'}: auto, return")
+        self.metric = metric
 
     def normalise(self, value: float, suite: str, task: str) -> float:
         """``value`` (the task's metric) as a normalised score under this catalog's `normalisation`."""

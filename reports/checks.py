@@ -1,7 +1,8 @@
 """The run checks behind ``harness report --check``: what makes a table cell untrustworthy, one line a problem.
 
 A cell (suite, task, method[/variant]) must have enough distinct seeds, no repeated seed, one env version, budget,
-step count, agent and backbone, and only runs that finished (or reached ``at_step``).
+step count, agent and backbone, only runs that finished (or reached ``at_step``), and no run whose VLM reward
+never acted (summary.json's ``no_op``: a method that never filmed, fitted or changed the reward).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from reports.load import RunRecord, load_runs
 
 
 class ReportCheckError(ValueError):
-    """``check`` found problems (too few seeds, mixed env versions or budgets, unfinished runs)."""
+    """``check`` found problems (too few seeds, mixed env versions or budgets, unfinished or no-op runs)."""
 
     def __init__(self, problems: Sequence[str]) -> None:
         self.problems = list(problems)
@@ -53,8 +54,8 @@ def check_runs(
     A cell (suite, task, method[/variant]) fails when it has fewer distinct seeds than ``min_seeds``
     (also when a method's main column lacks a task the suite has, or a requested cell is missing),
     repeats a seed, mixes env versions, budgets, step counts, agents or backbones, or holds a run that
-    did not finish (no ``summary.json``) or did not reach ``at_step``. A suite whose cells each agree
-    but differ from each other in env version or budget fails too. ``methods`` names columns
+    did not finish (no ``summary.json``), did not reach ``at_step`` or records a no-op VLM reward. A suite
+    whose cells each agree but differ from each other in env version or budget fails too. ``methods`` names columns
     (``mvr`` or ``mvr/w-o-reg``).
     """
     records = load_runs(runs) if isinstance(runs, (str, Path)) else list(runs)
@@ -97,6 +98,14 @@ def check_runs(
                 problems.append(f"{name}: seed(s) {', '.join(map(str, dup))} appear more than once ({where})")
             if not group:
                 continue
+            no_ops = [r for r in group if r.no_op]
+            if no_ops:
+                reasons: dict[str, list[str]] = defaultdict(list)
+                for r in no_ops:
+                    reasons[r.no_op or ""].append(str(r.seed))
+                why = "; ".join(f"seed{'s' if len(seeds) > 1 else ''} {', '.join(seeds)}: {reason}"
+                                for reason, seeds in reasons.items())
+                problems.append(f"{name}: the VLM reward never acted in {len(no_ops)} of {len(group)} run(s) ({why})")
             for attr, get in _CELL_ATTRS.items():
                 values: dict[object, list[str]] = defaultdict(list)
                 for r in group:

@@ -30,6 +30,7 @@ from core.run_format import (
     META_METHOD_KEYS,
     META_TASK_KEYS,
     SUMMARY_FILE,
+    SUMMARY_NO_OP,
     read_table,
 )
 from reports.normalisation import normalise
@@ -117,6 +118,14 @@ class RunRecord:
     def complete(self) -> bool:
         """True once the training loop wrote ``summary.json`` with ``complete: true``."""
         return bool(self.summary and self.summary.get("complete"))
+
+    @property
+    def no_op(self) -> str | None:
+        """Why the run's VLM reward never acted (summary.json's `SUMMARY_NO_OP`), None for a run that acted."""
+        reason = (self.summary or {}).get(SUMMARY_NO_OP)
+        if reason is None or reason is False:
+            return None
+        return reason if isinstance(reason, str) and reason.strip() else "no reason recorded"
 
     @property
     def last_step(self) -> int | None:
@@ -287,11 +296,12 @@ def normalised(value: float, info: TaskInfo) -> float:
     return normalise(value, info["metric"], info["max_return"], info["success_bar"])
 
 
-def long_table(runs: Iterable[RunRecord]) -> list[dict[str, Any]]:
-    """One dict per (run, evaluation) with identity, provenance, raw and normalised values."""
+def long_table(runs: Iterable[RunRecord], task_info: TaskInfoFn | None = None) -> list[dict[str, Any]]:
+    """One dict per (run, evaluation) with identity, provenance, raw and normalised values; ``task_info``
+    (``Catalog.info``, which applies a report's metric) gives the score's metric, else each run's own."""
     rows: list[dict[str, Any]] = []
     for run in runs:
-        info = run.info
+        info = run.info if task_info is None else task_info(run.suite, run.task)
         for ev in run.evals:
             value = ev.return_mean if info["metric"] == "return" else ev.success_rate
             rows.append({

@@ -35,6 +35,12 @@ def _save(fig: Figure, out_base: Path, formats: Sequence[str]) -> list[Path]:
     return paths
 
 
+def _footnotes(fig: Figure, lines: Sequence[str]) -> None:
+    """The legend lines of marked curves or rows, in small type under the figure."""
+    if lines:
+        fig.text(0.01, -0.01, "\n".join(lines), ha="left", va="top", fontsize=7, wrap=True)
+
+
 def _grid(n: int, max_cols: int = 5) -> tuple[int, int]:
     cols = min(n, max_cols)
     return math.ceil(n / cols), cols
@@ -51,11 +57,16 @@ def plot_learning_curves(
     ylabel: str = "return",
     bars: Mapping[str, float | None] | None = None,
     suptitle: str = "",
+    footnotes: Sequence[str] = (),
 ) -> list[Path]:
-    """One panel per task: mean over seeds per method with a ± std band; dashed success bar where known."""
+    """One panel per task: mean over seeds per method with a ± std band; dashed success bar where known.
+
+    A method keeps one colour in every panel and the legend lists every method of any panel; ``footnotes``
+    (the legend lines of marked curves) are printed under the panels."""
     tasks = list(curves)
     if not tasks:
         return []
+    colours = {title: f"C{i}" for i, title in enumerate(dict.fromkeys(t for c in curves.values() for t in c))}
     rows, cols = _grid(len(tasks))
     fig = Figure(figsize=(3.4 * cols, 2.6 * rows))
     axes = fig.subplots(rows, cols, squeeze=False)
@@ -67,7 +78,8 @@ def plot_learning_curves(
                 warnings.simplefilter("ignore", RuntimeWarning)
                 mean = np.nanmean(values, axis=0)
                 std = np.nanstd(values, axis=0)
-            (line,) = ax.plot(steps, mean, label=title, lw=1.5, marker="o" if len(steps) < 5 else None, ms=3)
+            (line,) = ax.plot(steps, mean, label=title, lw=1.5, marker="o" if len(steps) < 5 else None, ms=3,
+                              color=colours[title])
             if values.shape[0] > 1:
                 ax.fill_between(steps, mean - std, mean + std, color=line.get_color(), alpha=0.2, lw=0)
         bar = (bars or {}).get(task)
@@ -77,12 +89,17 @@ def plot_learning_curves(
         ax.set_xlabel("env steps", fontsize=8)
         ax.set_ylabel(ylabel, fontsize=8)
         ax.tick_params(labelsize=7)
-    handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=min(len(labels), 6), fontsize=8,
+    legend: dict[str, object] = {}
+    for ax in axes.flat[:len(tasks)]:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            legend.setdefault(label, handle)
+    labels = list(legend)
+    fig.legend(list(legend.values()), labels, loc="upper center", ncol=min(len(labels), 6), fontsize=8,
                bbox_to_anchor=(0.5, 1.0 + 0.04 / rows))
     if suptitle:
         fig.suptitle(suptitle, y=1.0 + 0.1 / rows, fontsize=10)
     fig.tight_layout()
+    _footnotes(fig, footnotes)
     return _save(fig, out_base, formats)
 
 
@@ -91,6 +108,8 @@ def plot_performance_profiles(
     out_base: Path,
     formats: Sequence[str] = ("png",),
     title: str = "",
+    xlabel: str = "normalised score",
+    footnotes: Sequence[str] = (),
 ) -> list[Path]:
     """Fraction of runs with normalised score > tau per method, with its bootstrap band: ``(taus, p, lo, hi)``."""
     if not profiles:
@@ -100,13 +119,14 @@ def plot_performance_profiles(
     for name, (taus, p, lo, hi) in profiles.items():
         (line,) = ax.plot(taus, p, label=name, lw=1.5)
         ax.fill_between(taus, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
-    ax.set_xlabel(r"normalised score $\tau$")
+    ax.set_xlabel(f"{xlabel} $\\tau$")
     ax.set_ylabel(r"fraction of runs with score $> \tau$")
     ax.set_ylim(-0.02, 1.02)
     ax.legend(fontsize=8)
     if title:
         ax.set_title(title, fontsize=10)
     fig.tight_layout()
+    _footnotes(fig, footnotes)
     return _save(fig, out_base, formats)
 
 
@@ -118,6 +138,8 @@ def plot_aggregates(
     out_base: Path,
     formats: Sequence[str] = ("png",),
     title: str = "",
+    xlabel: str = "normalised score",
+    footnotes: Sequence[str] = (),
 ) -> list[Path]:
     """rliable-style interval plot: one panel per aggregate, one horizontal 95 % interval per method."""
     if not intervals:
@@ -135,12 +157,13 @@ def plot_aggregates(
         ax.set_yticks(range(len(names)))
         ax.set_yticklabels(names if ax is axes[0] else [], fontsize=8)
         ax.set_title(AGGREGATE_TITLES.get(metric, metric), fontsize=9)
-        ax.set_xlabel("normalised score", fontsize=8)
+        ax.set_xlabel(xlabel, fontsize=8)
         ax.tick_params(labelsize=7)
         ax.invert_yaxis()
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
+    _footnotes(fig, footnotes)
     return _save(fig, out_base, formats)
 
 

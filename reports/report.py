@@ -21,7 +21,7 @@ from reports.load import LONG_TABLE_COLUMNS, RunRecord, load_runs, long_table, r
 from reports.normalisation import DESCRIPTIONS, check_normalisation
 from reports.references import load_reference, resolve_reference_names
 from reports.stats import Ties
-from reports.suite import ABLATION_BASE, SuiteReport, build_suite
+from reports.suite import ABLATION_BASE, METRIC_TITLES, SuiteReport, build_suite
 from reports.suite_figures import suite_plots
 from reports.tables import ResultTable, SimpleTable, render
 
@@ -58,15 +58,17 @@ def _runs_csv(runs: Sequence[RunRecord], at_step: int | None, catalog: Catalog) 
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["suite", "task", "method", "variant", "seed", "score_step", "return_mean", "success_rate", "score",
-                "normalised", "complete", "budget", "steps", "env_version", "agent", "backbone", "git_commit", "path"])
+                "normalised", "complete", "budget", "steps", "env_version", "agent", "backbone", "git_commit", "path",
+                "metric", "no_op"])
     for r in runs:
         s = run_score(r, at_step)
-        info = r.info
+        info = catalog.info(r.suite, r.task)
         value = task_score(s, info) if s else None
         w.writerow([r.suite, r.task, r.method, r.variant or "", r.seed, s.step if s else "",
                     s.return_mean if s else "", s.success_rate if s else "", "" if value is None else value,
                     "" if value is None else catalog.normalise(value, r.suite, r.task), int(r.complete), r.budget,
-                    r.steps, r.env_version or "", r.agent or "", r.backbone or "", r.git_commit or "", r.path])
+                    r.steps, r.env_version or "", r.agent or "", r.backbone or "", r.git_commit or "", r.path,
+                    info["metric"], r.no_op or ""])
     return buf.getvalue()
 
 
@@ -92,6 +94,7 @@ def build_report(
     reps: int = 2000,
     seed: int = 0,
     normalisation: str = "max-return",
+    metric: str = "auto",
 ) -> ReportResult:
     """Load every run under ``runs_dir``, compute the report and write it to ``out_dir`` in ``formats``.
 
@@ -99,7 +102,11 @@ def build_report(
     ``humanoidbench``, ``simbav2``, ``published``, ``all``, ids, or a comma list). With ``check`` the
     problems of ``check_runs`` raise ``ReportCheckError`` before anything is written; without it they
     are listed in the report. ``out_dir=None`` writes nothing (Markdown is still returned). ``normalisation``
-    (`reports.normalisation.NORMALISATIONS`) turns returns into the aggregates' and profiles' scores.
+    (`reports.normalisation.NORMALISATIONS`) turns returns into the aggregates' and profiles' scores. ``metric``
+    (`reports.catalog.METRICS`) scores tables, curves and aggregates on each task's own metric (``auto``), on
+    episode returns (``return``: tasks without max_return then have no normalised aggregates) or on success
+    rates (``success``: every task needs a success flag). Cells with fewer seeds than ``min_seeds`` (else than the
+    fullest cell of their table), or holding runs whose VLM reward never acted, are marked in every output.
     """
     check_normalisation(normalisation)
     fmts = _normalise_formats(formats)
@@ -110,20 +117,22 @@ def build_report(
     runs = load_runs(runs_dir)
     catalog = Catalog.from_runs(runs)
     catalog.normalisation = normalisation
+    catalog.use_metric(metric)
     problems = check_runs(runs, min_seeds=min_seeds, at_step=at_step)
     if check and problems:
         raise ReportCheckError(problems)
 
     grouped = group_runs(runs)
     suites = {s: build_suite(s, grouped[s], catalog, at_step=at_step, with_references=with_references, ddof=ddof,
-                             ties=ties, reps=reps, seed=seed) for s in sorted(grouped)}
+                             ties=ties, reps=reps, seed=seed, min_seeds=min_seeds) for s in sorted(grouped)}
 
     texts: dict[str, str] = {}  # file name -> content
     md = [f"# Report: {runs_dir}", "",
           f"{len(runs)} runs in {len(suites)} suite(s). Score of a run: "
           + (f"its last evaluation at or before step {at_step}." if at_step is not None
              else "its last evaluation (eval.csv; summary.json's final when eval.csv is empty).")
-          + f" Normalised returns: {DESCRIPTIONS[normalisation]}.", ""]
+          + f" Normalised returns: {DESCRIPTIONS[normalisation]}. Metric: "
+          + ("each task's own." if metric == "auto" else f"{METRIC_TITLES[metric]} on every task."), ""]
     md += ["## Checks", ""]
     md += [f"- {p}" for p in problems] if problems else ["All checks passed"
                                                          + (f" (>= {min_seeds} seeds per cell)." if min_seeds else ".")]
@@ -133,17 +142,21 @@ def build_report(
         out_dir.mkdir(parents=True, exist_ok=True)
         pf = [f for f in fmts if f in ("png", "pdf")]
         for s, rep in suites.items():
-            plot_paths[s] = suite_plots(rep, grouped[s], catalog, out_dir, pf, at_step, reps, seed)
+            plot_paths[s] = suite_plots(rep, grouped[s], catalog, out_dir, pf, at_step, reps, seed, min_seeds)
     for s, rep in suites.items():
-        md += [f"## {s}", "", "### Per-task results", "", render(rep.with_references or rep.table, "md")]
+        what = METRIC_TITLES[rep.table.metric]
+        pooled = f"normalised {what}" if rep.table.metric == "return" else what
+        md += [f"## {s}", "", f"### Per-task results: {what}", "", render(rep.with_references or rep.table, "md")]
         tables: list[ResultTable | SimpleTable] = [rep.table]
         if rep.with_references:
             tables.append(rep.with_references)
         if rep.aggregate_table:
-            md += ["### Aggregates", "", rep.aggregate_table.to_markdown()]
+            md += [f"### Aggregates: {pooled}", "", rep.aggregate_table.to_markdown()]
             tables.append(rep.aggregate_table)
+        elif rep.aggregate_note:
+            md += [f"### Aggregates: {pooled}", "", rep.aggregate_note, ""]
         if rep.variants:
-            md += ["### Variants", "", render(rep.variants, "md")]
+            md += [f"### Variants: {what}", "", render(rep.variants, "md")]
             tables.append(rep.variants)
         if rep.ablation_table:
             md += [f"### Ablations normalised by {catalog.method_title(ABLATION_BASE)}", "",
@@ -174,7 +187,7 @@ def build_report(
             texts["report.md"] = markdown
         if "csv" in fmts:
             texts["runs.csv"] = _runs_csv(runs, at_step, catalog)
-            texts["long_table.csv"] = _long_csv(long_table(runs))
+            texts["long_table.csv"] = _long_csv(long_table(runs, catalog.info))
         for name, text in texts.items():
             path = out_dir / name
             path.write_text(text, encoding="utf-8")

@@ -6,6 +6,8 @@ as in the paper's pixel table); ``\\cmark`` marks a mean that reaches the task's
 average rank of a column is the mean over tasks of the rank of its mean, with tied means sharing the
 best rank ("min" ties, which is how the paper's Table 2 ranks 1.50, 2.20, 2.40, 2.00, 3.90 come out).
 Ties and bold are judged on the printed (rounded) means, so they agree with what the reader sees.
+A cell with fewer seeds than its table asks for carries `SEEDS_MARK`, one holding runs whose VLM reward never
+acted `NO_OP_MARK`; the table's ``mark_notes`` explain each (`reports.marks` sets both).
 """
 
 from __future__ import annotations
@@ -23,6 +25,11 @@ from reports.tabular import SimpleTable, latex_float, latex_tabular, markdown_ta
 
 CHECK_MD = "✓"
 CHECK_TEX = r"\cmark"
+SEEDS_MARK = "‡"
+"""Marks a cell with fewer seeds than asked (a double dagger: references' † already means 'not comparable')."""
+NO_OP_MARK = "§"
+"""Marks a cell holding runs whose VLM reward never acted (summary.json's no_op)."""
+_TEX_MARKS = {SEEDS_MARK: r"\ddagger", NO_OP_MARK: r"\S"}
 LATEX_PREAMBLE = r"% needs \usepackage{booktabs,pifont} and \newcommand{\cmark}{\ding{51}} (as the paper)"
 
 
@@ -55,6 +62,26 @@ class Cell:
     bold: bool = False
     mark: bool = False
     """True when the mean reaches the task's success bar (shown as a check mark)."""
+    seeds_expected: int | None = None
+    """Seeds the cell's table asks for (min_seeds, else the most any of its cells has); None: not counted."""
+    no_ops: int = 0
+    """How many of the cell's runs record that their VLM reward never acted (summary.json's no_op)."""
+    no_op_reason: str = ""
+
+    @property
+    def n_seeds(self) -> int:
+        """Distinct seeds behind the mean."""
+        return len(set(self.seeds)) if self.seeds else (self.n or 0)
+
+    @property
+    def few_seeds(self) -> bool:
+        """True when the cell has fewer seeds than its table asks for."""
+        return self.seeds_expected is not None and self.n_seeds < self.seeds_expected
+
+    @property
+    def flags(self) -> str:
+        """The cell's footnote markers: `SEEDS_MARK` (too few seeds), `NO_OP_MARK` (no-op runs); '' for neither."""
+        return (SEEDS_MARK if self.few_seeds else "") + (NO_OP_MARK if self.no_ops else "")
 
     @property
     def shown(self) -> float:
@@ -84,6 +111,8 @@ class ResultTable:
     caption: str = ""
     label: str = ""
     notes: list[str] = field(default_factory=list)
+    mark_notes: list[str] = field(default_factory=list)
+    """Legend lines of the cells' markers: after the notes in Markdown, under the bottom rule in LaTeX."""
     summary_rows: list[tuple[str, dict[str, Cell]]] = field(default_factory=list)
     """Rows after the tasks such as a printed 'Average' (reference tables)."""
     show_marks: bool = True
@@ -180,6 +209,8 @@ def _md_cell(cell: Cell | None) -> str:
         text = f"**{text}**"
     if cell.mark:
         text += f" {CHECK_MD}"
+    if cell.flags:
+        text += f" {cell.flags}"
     return text
 
 
@@ -208,7 +239,7 @@ def to_markdown(table: ResultTable) -> str:
         if table.show_bar_column:
             row.append("—")
         rows.append(row)
-    return markdown_table(header, rows, table.notes)
+    return markdown_table(header, rows, table.notes + table.mark_notes)
 
 
 # ---------------------------------------------------------------- LaTeX
@@ -217,7 +248,9 @@ def _tex_cell(cell: Cell | None) -> str:
     if cell is None:
         return r"\textemdash"
     body = cell.text(sep=r" \pm ")
-    text = f"$\\mathbf{{{body}}}$" if cell.bold else f"${body}$"
+    math = f"\\mathbf{{{body}}}" if cell.bold else body
+    marks = "".join(_TEX_MARKS[m] for m in cell.flags)
+    text = f"${math}^{{{marks}}}$" if marks else f"${math}$"
     if cell.mark:
         text += f"~{CHECK_TEX}"
     return text
@@ -265,7 +298,7 @@ def to_latex(table: ResultTable, caption: str | None = None, label: str | None =
         if table.show_bar_column:
             row.append(r"\textemdash")
         blocks.append([row])
-    body = latex_tabular(header, *blocks)
+    body = latex_tabular(header, *blocks, footer=[tex_escape(n) for n in table.mark_notes])
     caption = table.caption if caption is None else caption
     label = table.label if label is None else label
     if caption:
@@ -276,11 +309,13 @@ def to_latex(table: ResultTable, caption: str | None = None, label: str | None =
 # ---------------------------------------------------------------- CSV
 
 CSV_COLUMNS = ("row", "suite", "task", "column", "title", "source", "method", "variant", "mean", "std", "n",
-               "seeds", "step", "bold", "reaches_bar", "rank")
+               "seeds", "step", "bold", "reaches_bar", "rank", "metric", "n_seeds", "n_seeds_expected", "fewer_seeds",
+               "no_op_runs", "no_op_reason")
 
 
 def to_csv(table: ResultTable) -> str:
-    """Long CSV: one line per (task, column) with mean, std, n, seeds, bold, bar and rank; then rank lines."""
+    """Long CSV: one line per (task, column) with mean, std, n, seeds, bold, bar, rank, the metric, our cells' seed
+    count against the count asked for and their no-op runs; then summary and rank lines."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(CSV_COLUMNS)
@@ -294,17 +329,18 @@ def to_csv(table: ResultTable) -> str:
             w.writerow(["task", table.suite, task, c.key, c.title, c.source or "", c.method or "", c.variant or "",
                         repr(cell.mean), "" if cell.std is None else repr(cell.std), cell.n or "",
                         " ".join(map(str, cell.seeds)), cell.step or "", int(cell.bold), int(cell.mark),
-                        "" if rank is None else rank])
+                        "" if rank is None else rank, table.metric, "" if c.source else cell.n_seeds,
+                        cell.seeds_expected or "", int(cell.few_seeds), cell.no_ops, cell.no_op_reason])
     for title, cells in table.summary_rows:
         for k, cell in cells.items():
             c = cols[k]
             w.writerow(["summary", table.suite, title, k, c.title, c.source or "", c.method or "", c.variant or "",
                         repr(cell.mean), "" if cell.std is None else repr(cell.std), cell.n or "", "", "",
-                        int(cell.bold), "", ""])
+                        int(cell.bold), "", "", table.metric, "", "", "", "", ""])
     for k, r in table.ranks.items():
         c = cols[k]
         w.writerow(["average_rank", table.suite, "", k, c.title, c.source or "", c.method or "", c.variant or "",
-                    repr(r), "", "", "", "", int(k in best_ranks(table)), "", ""])
+                    repr(r), "", "", "", "", int(k in best_ranks(table)), "", "", table.metric, "", "", "", "", ""])
     return buf.getvalue()
 
 
@@ -326,7 +362,7 @@ def copy_table(table: ResultTable) -> ResultTable:
         tasks=list(table.tasks), columns=[replace(c) for c in table.columns],
         cells={k: replace(v) for k, v in table.cells.items()},
         success_bars=dict(table.success_bars), max_returns=dict(table.max_returns), titles=dict(table.titles),
-        notes=list(table.notes), summary_rows=[(t, {k: replace(v) for k, v in r.items()})
-                                               for t, r in table.summary_rows],
+        notes=list(table.notes), mark_notes=list(table.mark_notes),
+        summary_rows=[(t, {k: replace(v) for k, v in r.items()}) for t, r in table.summary_rows],
         ranks=dict(table.ranks), task_ranks=dict(table.task_ranks),
     )

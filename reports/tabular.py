@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 
 _TEX_ESCAPES = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
                 "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
-                "°": r"$^\circ$", "†": r"$^\dagger$", "±": r"$\pm$", "—": r"\textemdash{}", "≥": r"$\geq$"}
+                "°": r"$^\circ$", "†": r"$^\dagger$", "±": r"$\pm$", "—": r"\textemdash{}", "≥": r"$\geq$",
+                "‡": r"$^\ddagger$", "§": r"\S{}"}
 
 
 def tex_escape(text: str) -> str:
@@ -37,16 +38,18 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]], notes: 
     return out + "\n"
 
 
-def latex_tabular(header: Sequence[str], *blocks: Sequence[Sequence[str]]) -> str:
+def latex_tabular(header: Sequence[str], *blocks: Sequence[Sequence[str]], footer: Sequence[str] = ()) -> str:
     """A booktabs tabular (first column left, the others centred): the header, a ``\\midrule``, then the blocks
-    of rows with a ``\\midrule`` between two blocks."""
+    of rows with a ``\\midrule`` between two blocks; each ``footer`` line (LaTeX) spans the width below the rule."""
     lines = [f"\\begin{{tabular}}{{l{'c' * (len(header) - 1)}}}", r"\toprule", " & ".join(header) + r" \\",
              r"\midrule"]
     for b, block in enumerate(blocks):
         if b:
             lines.append(r"\midrule")
         lines += [" & ".join(row) + r" \\" for row in block]
-    lines += [r"\bottomrule", r"\end{tabular}"]
+    lines.append(r"\bottomrule")
+    lines += [f"\\multicolumn{{{len(header)}}}{{l}}{{\\footnotesize {line}}} \\\\" for line in footer]
+    lines.append(r"\end{tabular}")
     return "\n".join(lines)
 
 
@@ -67,13 +70,16 @@ class SimpleTable:
     rows: list[list[str]]
     notes: list[str] = field(default_factory=list)
     caption: str = ""
+    mark_notes: list[str] = field(default_factory=list)
+    """Legend lines of the rows' marks (‡, §): after the notes in Markdown, under the bottom rule in LaTeX."""
 
     def to_markdown(self) -> str:
         return markdown_table([md_escape(h) for h in self.header],
-                              [[md_escape(x) for x in row] for row in self.rows], self.notes)
+                              [[md_escape(x) for x in row] for row in self.rows], self.notes + self.mark_notes)
 
     def to_latex(self) -> str:
-        body = latex_tabular([tex_escape(h) for h in self.header], [[tex_escape(x) for x in row] for row in self.rows])
+        body = latex_tabular([tex_escape(h) for h in self.header], [[tex_escape(x) for x in row] for row in self.rows],
+                             footer=[tex_escape(n) for n in self.mark_notes])
         if self.caption:
             body = latex_float(body, tex_escape(self.caption))
         return body + "\n"

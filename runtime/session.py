@@ -8,10 +8,8 @@ internals are read and written only through `runtime.agents`. `runtime.training.
 
 from __future__ import annotations
 
-import json
 import sys
 import time
-import zipfile
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -20,27 +18,26 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from core.state_io import load_tree, save_tree
+from core.run_format import SUMMARY_NO_OP
 from methods import Episode, RewardMethod
 from runtime import agents as agent_lib
+from runtime.activity import Activity, no_op_reason
 from runtime.config import RunConfig, check_views
 from runtime.envs import SuccessReward, TrackedEnv
 from runtime.evaluation import evaluate, success_bar
 from runtime.observations import VisualEnv, VisualObservations, VisualVecEnv, build_visual
-from runtime.rng_state import global_rng_state, set_global_rng_state
 from runtime.runs import (
-    CheckpointWriter,
     RunDir,
-    RunDirError,
     atomic_write_json,
     config_digest,
-    write_failure,
 )
+from runtime.scalars import TrainingScalars, session_scalars
+from runtime.session_checkpoint import restore_checkpoint, write_checkpoint
 from runtime.shaping import Shaping
+from runtime.stops import RunStopped, StopRequest
 from runtime.video import VideoScorer
+from runtime.wandb_log import require_wandb
 from tasks.base import TaskSpec
-
-CHECKPOINT_VERSION = 2  # 2: agent loop state in one entry, relay agent in relay.bin
 
 
 def build_method(cfg: RunConfig, task: TaskSpec) -> RewardMethod:
@@ -73,6 +70,7 @@ class HarnessCallback(BaseCallback):
 
     def _on_rollout_start(self) -> None:
         self.s.at_rollout_boundary()
+        self.s.stop_if_asked()
 
     def _on_rollout_end(self) -> None:
         self.s.policy_keys = agent_lib.policy_key_snapshot(self.model)
@@ -90,11 +88,13 @@ class HarnessCallback(BaseCallback):
                 if b:  # an end-of-episode reward (RoboCLIP) on the final transition, kept through relabels
                     bonus = np.zeros(len(infos), np.float32) if bonus is None else bonus
                     bonus[rank] = b
+        s.activity.on_step(None if r_vlm is None else s.shaping.shape.weight * r_vlm, bonus)
         if r_vlm is not None or bonus is not None or s.shaping.scales_task_reward:
             r_task = np.array(rewards, np.float32)
             rewards[:] = s.shaping.online(r_task, r_vlm, bonus)  # the array the agent stores: shaped in place
             if s.buffer is not None:
                 s.buffer.stage_parts(r_task, bonus)
+        s.scalars.on_step(s.steps, rewards, infos, r_vlm)  # rewards as stored (shaped); dumps every log.every
         s.progress_tick()
         return True
 
@@ -106,6 +106,7 @@ class TrainingSession:
     """All state of one run in progress: env, eval env, agent, method, counters and the run directory."""
 
     def __init__(self, cfg: RunConfig, task: TaskSpec, run: RunDir, log: Any = print) -> None:
+        require_wandb(cfg.log)  # log.wandb without wandb installed: one line before anything is built
         self.cfg, self.task, self.run = cfg, task, run
         self.log = log
         """Where notices go (`train`'s ``log``): a damaged checkpoint a swap sets aside."""
@@ -148,6 +149,10 @@ class TrainingSession:
                       if relay is not None else None)
         self.policy_keys: dict[str, np.ndarray] | None = agent_lib.policy_key_snapshot(self.agent)
         self.episodes_seen = 0
+        self.activity = Activity()
+        """What the method did: `no_op` says when it never acted."""
+        self.stop: StopRequest | None = None
+        """Set by `train`: a signal asking the run to stop at the next rollout boundary."""
         self.last_eval_step = 0
         self.last_ckpt_step = 0
         self.started_at_step = 0
@@ -158,10 +163,10 @@ class TrainingSession:
 
     # --- setup ---
     def _setup_logger(self) -> None:
-        from stable_baselines3.common.logger import configure
-
-        formats = ["tensorboard"] if self.cfg.log.tensorboard else []
-        self.agent.set_logger(configure(str(self.run.path / "tb") if formats else None, formats))
+        self.scalars: TrainingScalars = session_scalars(self.cfg, self.task, self.run.path,
+                                                        lambda: self.started_at_step, self.wall_elapsed)
+        """The ``log.every`` scalars and the agent's logger they dump through (TensorBoard, W&B)."""
+        self.agent.set_logger(self.scalars.logger)
 
     @property
     def steps(self) -> int:
@@ -176,6 +181,8 @@ class TrainingSession:
         views = self.method.wants_render(ep)
         if views and self.scorer is not None:
             segments = self.scorer.score_episode(ep, views)
+            self.activity.filmed += 1
+            self.activity.segments += len(segments)
             if segments:
                 self.method.on_segments(ep, segments)
         return float(self.method.episode_bonus(ep)) if self.method.shape.episode_bonus else 0.0
@@ -188,6 +195,7 @@ class TrainingSession:
         if self.relay is not None and step > self.cfg.agent.learning_starts:  # when the agents train
             self.relay.train()
         if report is not None:
+            self.activity.on_update(step, report.reward_changed, report.metrics)
             if report.reward_changed and self.buffer is not None:
                 t0 = time.perf_counter()
                 n = self.buffer.relabel(self.shaping.relabel_reward)
@@ -199,6 +207,21 @@ class TrainingSession:
             self.run_eval(step)
         if step >= self.last_ckpt_step + self.cfg.checkpoint.every:
             self.checkpoint(step)
+
+    def stop_if_asked(self) -> None:
+        """At a rollout boundary (after its update, evaluation and checkpoint): when a signal asked the run to
+        stop, write the checkpoint of this step and raise RunStopped, which says what was kept."""
+        if self.stop is None or self.stop.signal is None:
+            return
+        step = self.steps
+        if self.last_ckpt_step < step or step == 0:
+            self.checkpoint(step)
+        raise RunStopped(self.run.path, self.stop.signal, step, step)
+
+    def no_op(self) -> str | None:
+        """Why the method never acted in this run (one line), or None."""
+        return no_op_reason(self.method, self.activity, steps=self.steps, episodes=self.episodes_seen,
+                            n_envs=self.cfg.env.n_envs, episode_steps=self.task.episode_steps)
 
     def run_eval(self, step: int) -> dict[str, float]:
         row = evaluate(self.agent, self.eval_env, self.cfg.eval.episodes, self.eval_initial,
@@ -243,89 +266,17 @@ class TrainingSession:
             "episodes": self.episodes_seen,
             "wall_time_s": round(self.wall_elapsed(), 2),
             "method_diagnostics": self.method.diagnostics(),
+            SUMMARY_NO_OP: self.no_op(),
         })
 
     # --- checkpoints ---
     def checkpoint(self, step: int) -> None:
         """Write the checkpoint of ``step``; a full disk or a read-only folder is a one-line RunWriteError."""
-        writer: CheckpointWriter | None = None
-        try:
-            writer = CheckpointWriter(self.run, self.log)
-            agent_lib.save_agent_state(self.agent, writer.file("agent.bin"), self.policy_keys)
-            if self.cfg.checkpoint.save_buffer and self.buffer is not None:
-                np.savez(writer.file("buffer.npz"), **self.buffer.state_arrays())
-            snaps = [e.snapshot() for e in self.vec.envs]
-            np.savez(writer.file("envs.npz"), **{f"actions_{i}": s["actions"] for i, s in enumerate(snaps)})
-            save_tree(self.method.state_dict(), writer.file("method"))
-            relay_state = None
-            if self.relay is not None:
-                blob, relay_state = self.relay.state()
-                writer.file("relay.bin").write_bytes(blob)
-            state = {
-                "version": CHECKPOINT_VERSION,
-                "step": step,
-                "config_digest": config_digest(self.cfg),
-                "agent_loop": agent_lib.loop_state(self.agent),
-                "episodes_seen": self.episodes_seen,
-                "last_eval_step": self.last_eval_step,
-                "wall_s": self.wall_elapsed(),
-                "buffer_rng": self.buffer.rng.bit_generator.state if self.buffer is not None else None,
-                "global_rng": global_rng_state(),
-                "envs": [{"rng": s["rng"], "seed": s["seed"]} for s in snaps],
-                "buffer_saved": self.cfg.checkpoint.save_buffer and self.buffer is not None,
-                "relay": relay_state,
-                "scorer": self.scorer.state_dict() if self.scorer is not None else None,
-                "eval_rows": len(self.run.read_eval()),  # what a resume checks eval.csv and updates.csv against
-                "update_rows": len(self.run.read_updates()),
-            }
-            writer.commit(json.loads(json.dumps(state, default=_json_num)))
-        except BaseException as err:
-            if writer is not None:
-                writer.abort()  # what it wrote, unless complete; the last intact checkpoint was not touched
-            if isinstance(err, OSError) and (failure := write_failure(self.run, err, step)) is not None:
-                raise failure from None
-            raise
-        self.last_ckpt_step = step
+        write_checkpoint(self, step)
 
     def restore(self, ckpt: Path, state: dict[str, Any]) -> None:
         """Load a checkpoint written by `checkpoint` (verified by `select_checkpoint`) into this fresh session."""
-        if state.get("version") != CHECKPOINT_VERSION:
-            raise RunDirError(f"checkpoint {ckpt} has version {state.get('version')}, expected {CHECKPOINT_VERSION}; "
-                              "it was written by another harness version. Rerun with --force to start over.")
-        try:
-            agent_lib.load_agent_state(self.agent, ckpt / "agent.bin")
-            if self.buffer is not None:
-                if state["buffer_saved"]:
-                    with np.load(ckpt / "buffer.npz") as z:
-                        self.buffer.load_state_arrays(dict(z))
-                self.buffer.rng.bit_generator.state = state["buffer_rng"]
-            with np.load(ckpt / "envs.npz") as z:
-                actions = [z[f"actions_{i}"] for i in range(len(self.vec.envs))]
-            self.method.load_state_dict(load_tree(ckpt / "method"))
-            if self.relay is not None:
-                self.relay.load_state((ckpt / "relay.bin").read_bytes(), state["relay"], str(ckpt / "relay.bin"))
-            if self.scorer is not None and state.get("scorer"):  # a checkpoint may hold no scorer state
-                self.scorer.load_state_dict(state["scorer"])
-        except agent_lib.UnsafeCheckpointError as err:  # never loaded, and no advice to load it trustingly
-            raise RunDirError(f"{err}; it was not loaded. Restore the run directory from a trusted copy, or rerun "
-                              "with --force to start the run over.") from None
-        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
-            raise RunDirError(
-                f"checkpoint {ckpt} is unreadable or from another config ({type(err).__name__}: {err}). "
-                "Rerun with --force to start the run over."
-            ) from None
-        obs = np.stack([env.restore({"rng": e["rng"], "seed": e["seed"], "actions": a})
-                        for env, e, a in zip(self.vec.envs, state["envs"], actions, strict=True)])
-        if isinstance(self.env, VisualVecEnv):  # the restored instants' frames, encoded: the observations again
-            obs = self.env.observe(obs)
-        agent_lib.set_loop_state(self.agent, state["agent_loop"], int(state["step"]), obs)
-        set_global_rng_state(state["global_rng"])
-        self.policy_keys = agent_lib.policy_key_snapshot(self.agent)
-        self.episodes_seen = int(state["episodes_seen"])
-        self.last_eval_step = int(state["last_eval_step"])
-        self.last_ckpt_step = int(state["step"])
-        self.started_at_step = int(state["step"])
-        self.wall_before = float(state.get("wall_s", 0.0))
+        restore_checkpoint(self, ckpt, state)
 
     # --- run it ---
     def learn(self) -> None:
@@ -352,11 +303,5 @@ class TrainingSession:
             self.eval_env.close()
             if self.scorer is not None:
                 self.scorer.close()
+            self.scalars.close()  # TensorBoard's file; the W&B run finished with the run (stopped or complete)
 
-
-def _json_num(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")

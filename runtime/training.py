@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import tasks as task_registry
+from core.run_format import SUMMARY_NO_OP
 from runtime import agents as agent_lib
 from runtime.config import RunConfig, check_devices, check_views
 from runtime.observations import observation_meta
@@ -30,6 +31,7 @@ from runtime.runs import (
     write_failure,
 )
 from runtime.session import TrainingSession
+from runtime.stops import RunStopped, stop_on_signals
 from tasks.base import TaskSpec
 
 
@@ -42,6 +44,8 @@ class RunResult:
     """``complete`` (trained now), ``skipped`` (was complete already) or ``resumed`` (finished after resume)."""
     steps: int
     final: dict[str, float]
+    no_op: str | None = None
+    """Why the run's VLM method never acted (`runtime.activity.no_op_reason`); None when it did or has none."""
 
 
 def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
@@ -78,7 +82,8 @@ def _skip_complete(run: RunDir, cfg: RunConfig, digest: str, log: Any) -> RunRes
         raise RunDirError(f"{run.path} holds a complete run of a different config than the one asked for "
                           "now (config.json was changed or replaced?). Use another --out, or --force.")
     log(f"[skip] {run.path} is complete ({summary.get('steps')} steps); --force reruns it")
-    return RunResult(run.path, "skipped", int(summary.get("steps", 0)), summary.get("final", {}))
+    return RunResult(run.path, "skipped", int(summary.get("steps", 0)), summary.get("final", {}),
+                     summary.get(SUMMARY_NO_OP))
 
 
 def _train_locked(cfg: RunConfig, task: TaskSpec, run: RunDir, digest: str, unit: int, force: bool, created: bool,
@@ -131,12 +136,28 @@ def _start_or_resume(cfg: RunConfig, task: TaskSpec, run: RunDir, digest: str, u
         run.truncate_eval(session.steps)
         status = "resumed"
         log(f"[resume] {run.path} from step {session.steps}")
-    elif discarded:
-        log(f"[notice] {run.path} has no checkpoint: starting from step 0, discarding {', '.join(discarded)}")
+    elif not created:  # a rerun with nothing to resume says so, and what it discards
+        dropped = f", discarding {', '.join(discarded)}" if discarded else ""
+        log(f"[notice] {run.path} has no checkpoint to resume: starting from step 0{dropped}")
     column = column_name(cfg.variant, cfg.label)
     variant = f"/{column}" if column else ""
     log(f"[run] {task.key} method={cfg.method}{variant} agent={agent_lib.agent_kind(cfg)} "
         f"seed={cfg.seed} steps={cfg.steps} -> {run.path}")
-    session.learn()
+    _learn_until_stopped(session)
     summary = read_json(run.summary_path)
-    return RunResult(run.path, status, int(summary["steps"]), summary["final"])
+    if summary.get(SUMMARY_NO_OP):
+        log(f"[no-op] {summary[SUMMARY_NO_OP]}")
+    return RunResult(run.path, status, int(summary["steps"]), summary["final"], summary.get(SUMMARY_NO_OP))
+
+
+def _learn_until_stopped(session: TrainingSession) -> None:
+    """Train under `stop_on_signals`: a first SIGINT/SIGTERM ends the run with a checkpoint at the next rollout
+    boundary (RunStopped); a second one at once, also a RunStopped, saying which checkpoint is kept."""
+    with stop_on_signals() as stop:
+        session.stop = stop
+        stop.step = lambda: session.steps
+        try:
+            session.learn()
+        except KeyboardInterrupt:
+            kept = session.last_ckpt_step if session.last_ckpt_step > 0 else None
+            raise RunStopped(session.run.path, stop.signal or "SIGINT", session.steps, kept, immediate=True) from None

@@ -27,7 +27,10 @@ def main() -> int:
         print(f"[demo] {err}".replace("\n", "\n[demo] "))
     args = ["run", "--method", "mvr", "--backbone", backbone, "--suite", "cw10", "--task", "window-close",
             "--seed", "0", "--budget", "smoke", "--out", OUT, "--force",
-            "--set", "mvr.update_every=2000", "--set", "mvr.render_every=1", "--set", "mvr.min_segments=8"]
+            # 4 envs of 500-step episodes: the first episodes end at step 2000, in time for the refit there (with the
+            # default 8 envs none would end before step 4000, and MVR would never act in this 4,000-step run)
+            "--set", "env.n_envs=4", "--set", "mvr.update_every=2000", "--set", "mvr.render_every=1",
+            "--set", "mvr.min_segments=8"]
     print("[demo] harness " + " ".join(args))
     rc = harness_main(args)
     if rc == 0:

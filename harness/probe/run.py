@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import os
 import time
+import zlib
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -81,6 +82,11 @@ def filming_methods() -> list[str]:
     return out
 
 
+def task_stream(seed: int, task_key: str) -> list[int]:
+    """The synthetic instrument's seed for one task of a probe: the run seed and a stable hash of the task."""
+    return [int(seed), zlib.crc32(task_key.encode())]
+
+
 def compiled_model(task: TaskSpec) -> Any:
     """A copy of the task's MjModel as compiled, before any reset (episodes bring their scenes)."""
     env = task.make_env(0)
@@ -147,6 +153,8 @@ def probe(*, suite: str = "cw10", tasks: Sequence[str] | None = None, method: st
             raise ConfigError(f"method {cfg.method!r} films nothing, so it has no video signal to probe; methods "
                               f"that film: {', '.join(filming_methods())}")
         scorer = VideoScorer.filming(cfg, task, m.filming, None)
+        if scorer.backbone.is_synthetic:  # each task its own draws: ten null rows are ten replicates, not one
+            scorer.backbone.reseed(task_stream(cfg.seed, task.key))
         if scorer.backbone.needs_frames:  # the model is only for rendering; building it costs an env (~0.7 s)
             scorer.model = compiled_model(task)
         try:

@@ -119,9 +119,37 @@ def settle_interrupted(run: PlannedRun, attempt: int, store: StateStore,
     if st.get("state") == "complete" and st.get("attempt", attempt) == attempt:
         progress(run, "complete", _done_detail(run, st))
         return Outcome("complete", attempt, status=st.get("status"))
+    kept = st.get("checkpoint_step") if st.get("state") == "interrupted" and st.get("attempt") == attempt else None
     store.update(run.id, state="interrupted", ended=time.time())
-    progress(run, "interrupted", "rerun the sweep to resume it from its last checkpoint")
+    at = f" (checkpoint at step {kept} written)" if kept is not None else ""
+    progress(run, "interrupted", f"rerun the sweep to resume it from its last checkpoint{at}")
     return Outcome("interrupted", attempt)
+
+
+STOP_GRACE_S = 300.0
+"""How long a stopped sweep waits for its workers to write their checkpoints before it kills them."""
+
+
+def _stop_workers(procs: Sequence[Any], grace: float = STOP_GRACE_S) -> None:
+    """SIGTERM each worker (it checkpoints at its next rollout boundary and exits), wait up to ``grace`` seconds,
+    then kill those still alive; a second Ctrl-C (or SIGTERM) kills them at once."""
+    alive = [p for p in procs if p.is_alive()]
+    for proc in alive:
+        proc.terminate()
+    if alive:
+        print(f"\nstopping {len(alive)} worker(s): each writes a checkpoint at its next rollout boundary (waiting up "
+              f"to {grace:.0f} s; Ctrl-C again to kill them now, losing what they trained since their last "
+              "checkpoint)", file=sys.stderr, flush=True)
+    deadline = time.time() + grace
+    try:
+        for proc in alive:
+            proc.join(max(0.0, deadline - time.time()))
+    except KeyboardInterrupt:
+        pass
+    for proc in alive:
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
 
 
 def run_local(runs: Sequence[PlannedRun], store: StateStore, *, workers: int, cpus_per_run: int = 1, retries: int = 0,
@@ -184,13 +212,8 @@ def run_local(runs: Sequence[PlannedRun], store: StateStore, *, workers: int, cp
                     outcomes[run.id] = Outcome("failed", attempt, error)
                     progress(run, "failed", f"{error} (log {store.log_path(run.id)})")
     except KeyboardInterrupt:
-        for proc, _run, _attempt in active.values():
-            proc.terminate()
-        for proc, run, attempt in active.values():
-            proc.join(10)
-            if proc.is_alive():
-                proc.kill()
-                proc.join()
+        _stop_workers([proc for proc, _run, _attempt in active.values()])
+        for _proc, run, attempt in active.values():
             outcomes[run.id] = settle_interrupted(run, attempt, store, progress)
         raise
     return outcomes

@@ -12,9 +12,11 @@ import argparse
 import contextlib
 import math
 import os
+import signal
 import sys
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -28,6 +30,7 @@ from harness.sweep.store import StateStore, fmt_wall, observe
 from harness.sweep.values import DEFAULT_METHOD, SweepError
 from runtime.config import RunConfig, from_dict
 from runtime.runs import RunDirError, column_name, read_json
+from runtime.stops import EXIT_STOPPED
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[Any]], right: Sequence[int] = ()) -> str:
@@ -253,13 +256,8 @@ def run_sweep(runs: Sequence[PlannedRun], spec: SweepSpec, store: StateStore, ar
     outcomes: dict[str, Outcome] = {}
     interrupted = False
     try:
-        if todo and args.backend == "local":
-            outcomes = run_local(todo, store, workers=min(workers, len(todo)), cpus_per_run=args.cpus_per_run,
-                                 retries=args.retries, progress=progress)
-        elif todo:
-            outcomes = run_ray(todo, store, address=args.address, cpus_per_run=args.cpus_per_run,
-                               gpus_per_run=args.gpus_per_run, retries=args.retries, workers=args.workers,
-                               progress=progress)
+        with _sigterm_as_interrupt():  # a cluster's SIGTERM stops the sweep as Ctrl-C does: workers checkpoint
+            outcomes = _run_todo(todo, store, args, workers, progress)
     except KeyboardInterrupt:
         interrupted = True
     table, counts = status_table(runs, store)
@@ -278,8 +276,38 @@ def run_sweep(runs: Sequence[PlannedRun], spec: SweepSpec, store: StateStore, ar
         for r, err in locked:
             print(f"  {r.id} {r.name}: {err}")
     if interrupted:
-        print("\ninterrupted: rerun the same command to resume (complete runs are skipped)", file=sys.stderr)
-        return 130
+        print("\nstopped: rerun the same command to resume (complete runs are skipped, interrupted ones resume from "
+              "their checkpoints)", file=sys.stderr)
+        return EXIT_STOPPED
     print(f"\nreport: harness report {spec.out}")
     return 1 if failed or locked else 0
 
+
+def _run_todo(todo: list[PlannedRun], store: StateStore, args: argparse.Namespace, workers: int,
+              progress: Any) -> dict[str, Outcome]:
+    """Run the sweep's remaining runs on its backend."""
+    if todo and args.backend == "local":
+        return run_local(todo, store, workers=min(workers, len(todo)), cpus_per_run=args.cpus_per_run,
+                         retries=args.retries, progress=progress)
+    if todo:
+        return run_ray(todo, store, address=args.address, cpus_per_run=args.cpus_per_run,
+                       gpus_per_run=args.gpus_per_run, retries=args.retries, workers=args.workers, progress=progress)
+    return {}
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block SIGTERM raises KeyboardInterrupt in the sweep process, so a preempted sweep stops its
+    workers (each writes a checkpoint) instead of dying with them."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)

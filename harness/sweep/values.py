@@ -10,6 +10,7 @@ from collections.abc import Iterable, Sequence
 from typing import Any, get_args, get_origin
 
 from core.config import ConfigError, parse_value
+from core.registry import near_name
 from experiments import GRIDS, PAPER_GRID
 from runtime.config import RunConfig, all_keys
 
@@ -23,8 +24,10 @@ class SweepError(ValueError):
     """A bad grid or sweep option; the message names the bad value and the valid choices."""
 
 
-def parse_seeds(text: str) -> tuple[int, ...]:
-    """``"0-4"`` -> (0, 1, 2, 3, 4); ``"0,2,5-6"`` -> (0, 2, 5, 6); bad text fails naming it."""
+def parse_seeds(text: str, where: str | None = None) -> tuple[int, ...]:
+    """``"0-4"`` -> (0, 1, 2, 3, 4); ``"0,2,5-6"`` -> (0, 2, 5, 6); bad text fails naming it and where it was given
+    (``where``, e.g. ``grid spec F: seeds = [0, -1]``; default the flag: ``--seeds '0-x'``)."""
+    where = where or f"--seeds {text!r}"
     seeds: list[int] = []
     for part in str(text).replace(" ", "").split(","):
         if not part:
@@ -39,9 +42,9 @@ def parse_seeds(text: str) -> tuple[int, ...]:
             else:
                 seeds.append(int(part))
         except ValueError:
-            raise SweepError(f"--seeds {text!r}: expected seeds like 0-4 or 0,2,5-6; {part!r} is not valid") from None
+            raise SweepError(f"{where}: expected seeds like 0-4 or 0,2,5-6; {part!r} is not valid") from None
     if not seeds or min(seeds) < 0:
-        raise SweepError(f"--seeds {text!r}: expected non-negative seeds like 0-4 or 0,2,5-6")
+        raise SweepError(f"{where}: expected non-negative seeds like 0-4 or 0,2,5-6")
     return tuple(dict.fromkeys(seeds))
 
 
@@ -123,26 +126,32 @@ def grid_names(text: str | Sequence[str] | None) -> tuple[str, ...]:
         elif n in GRIDS:
             out.append(n)
         else:
+            near = near_name(n, [*GRIDS, PAPER_GRID])
+            hint = f" Did you mean {near!r}?" if near else ""
             raise SweepError(f"unknown grid {n!r}; named grids: {', '.join([*GRIDS, PAPER_GRID])} "
-                             "(harness sweep --list-grids shows them with their run counts)")
+                             f"(harness sweep --list-grids shows them with their run counts).{hint}")
     return tuple(dict.fromkeys(out))
 
 
 def suites_of(task_names: Sequence[str]) -> tuple[str, ...]:
-    """The suites that hold the given task names (``suite/task`` names their suite); unknown tasks fail."""
+    """The suites that hold the given task names (``suite/task`` names their suite); unknown tasks fail naming the
+    valid ones and the nearest."""
     import tasks as task_registry
 
     if not task_names:
         return ("cw10",)
     suites: list[str] = []
     for name in task_names:
-        if "/" in name:
+        if "/" in name and name in task_registry.TASKS:
             suites.append(name.split("/", 1)[0])
             continue
         found = [s for s in task_registry.SUITES.names() if any(t.name == name for t in task_registry.suite_tasks(s))]
         if not found:
-            every = [t.key for s in task_registry.SUITES.names() for t in task_registry.suite_tasks(s)]
-            raise SweepError(f"unknown task {name!r}; valid tasks: {', '.join(every)}")
+            every = task_registry.TASKS.names()
+            bare = [k.split("/", 1)[1] for k in every]
+            near = near_name(name, every if "/" in name else bare)
+            hint = f" Did you mean {near!r}?" if near else ""
+            raise SweepError(f"unknown task {name!r}; valid tasks: {', '.join(every)}.{hint}")
         suites.extend(found)
     return tuple(dict.fromkeys(suites))
 

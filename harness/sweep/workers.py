@@ -22,6 +22,7 @@ from typing import Any
 from harness.sweep.store import StateStore, this_host
 from runtime.config import from_dict
 from runtime.runs import RunLocked, run_dir, run_lock
+from runtime.stops import RunStopped
 
 
 def worker_env(threads: int = 1, base: dict[str, str] | None = None) -> dict[str, str]:
@@ -90,12 +91,16 @@ def execute_run(payload: dict[str, Any]) -> dict[str, Any]:
             print(f"[locked] {err}", flush=True)
             store.update(rid, state="locked", error=str(err), attempt=payload.get("attempt", 1), ended=time.time())
             raise
-        except KeyboardInterrupt:
-            store.update(rid, state="interrupted", ended=time.time(), wall_s=round(time.time() - t0, 1))
+        except (KeyboardInterrupt, RunStopped) as err:  # a stop: the run's checkpoint lets a rerun resume it
+            kept = err.checkpoint_step if isinstance(err, RunStopped) else None
+            print(f"[stopped] {err}" if isinstance(err, RunStopped) else "[interrupted]", flush=True)
+            store.update(rid, state="interrupted", ended=time.time(), wall_s=round(time.time() - t0, 1),
+                         checkpoint_step=kept)
             raise
         except BaseException as err:
             traceback.print_exc()
-            store.update(rid, state="failed", error=f"{type(err).__name__}: {err}".strip()[:2000],
+            text = err.for_run() if hasattr(err, "for_run") else str(err)  # missing weights: the hint a sweep takes
+            store.update(rid, state="failed", error=f"{type(err).__name__}: {text}".strip()[:2000],
                          ended=time.time(), wall_s=round(time.time() - t0, 1))
             raise
         out = {"status": result.status, "steps": result.steps, "final": result.final, "path": str(result.path)}
@@ -124,12 +129,17 @@ def _die_with_parent(parent_pid: int) -> None:
 def local_child(payload: dict[str, Any]) -> None:
     """Entry point of a local worker process: follow the parent, pin to the cores, run, exit 0/1."""
     _die_with_parent(payload["parent_pid"])
+    # the terminal's Ctrl-C reaches every process of its group: the driver stops its workers with SIGTERM instead,
+    # once each (a second signal would stop a worker at once, before its checkpoint)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if payload.get("cores"):
         os.sched_setaffinity(0, payload["cores"])
     try:
         execute_run(payload)
     except RunLocked:
         sys.exit(3)  # recorded as locked: not a failure to retry
+    except RunStopped as err:
+        sys.exit(err.exit_code)
     except KeyboardInterrupt:
         sys.exit(130)
     except BaseException:  # noqa: BLE001  (recorded in the state file and the log by execute_run)

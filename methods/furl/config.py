@@ -16,7 +16,7 @@ from core.config import (
     non_negative,
     positive,
 )
-from methods.common import StateModelFit
+from methods.state_fit import StateModelFit
 
 
 @dataclass(frozen=True)

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from core.config import MAX_BATCH, ConfigError, at_most, in_range, layer_widths, non_negative, positive
-from methods.base import check_frame_align
-from methods.common import StateModelFit
+from methods.base import AgentSpec, check_frame_align
+from methods.state_fit import StateModelFit
 
 ROBOCLIP_PIXELS = ("auto", "unit", "raw")
+ROBOCLIP_VARIANTS = ("adapted", "original")
 
 
 @dataclass(frozen=True)
@@ -63,3 +64,14 @@ class RoboclipConfig(StateModelFit):
         in_range(self, "ppo_learning_rate", 0.0, 1.0, low_open=True)
         at_most(self, MAX_BATCH, "ppo_n_steps", "ppo_batch_size")
         at_most(self, 1_000, "ppo_n_epochs")
+
+
+def roboclip_agent(variant: str | None, section: Any, n_envs: int) -> AgentSpec | None:
+    """``original`` trains SB3 PPO with the repository's settings (from the ``roboclip.ppo_*`` keys); else None."""
+    if variant != "original":
+        return None
+    r = section
+    options = {"n_steps": r.ppo_n_steps, "batch_size": r.ppo_batch_size or r.ppo_n_steps * n_envs,
+               "n_epochs": r.ppo_n_epochs, "ent_coef": r.ppo_ent_coef, "learning_rate": r.ppo_learning_rate,
+               "policy_kwargs": {"net_arch": list(r.ppo_net_arch)}}
+    return AgentSpec("ppo", options, rollout_transitions=r.ppo_n_steps * n_envs)

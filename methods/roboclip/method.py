@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from methods.base import AgentSpec, Episode, Filming, RewardMethod, RewardShape, Segment, UpdateReport
+from methods.base import Episode, Filming, RewardMethod, RewardShape, Segment, UpdateReport
 from methods.common import (
     NumpyMLP,
     RegressionData,
@@ -45,20 +45,8 @@ from methods.common import (
     torch_state,
 )
 
-ROBOCLIP_VARIANTS = ("adapted", "original")
 ADAPTED_BACKBONE = "viclip-l"
 ORIGINAL_BACKBONE = "s3d-howto100m"
-
-
-def roboclip_agent(variant: str | None, section: Any, n_envs: int) -> AgentSpec | None:
-    """``original`` trains SB3 PPO with the repository's settings (from the ``roboclip.ppo_*`` keys); else None."""
-    if variant != "original":
-        return None
-    r = section
-    options = {"n_steps": r.ppo_n_steps, "batch_size": r.ppo_batch_size or r.ppo_n_steps * n_envs,
-               "n_epochs": r.ppo_n_epochs, "ent_coef": r.ppo_ent_coef, "learning_rate": r.ppo_learning_rate,
-               "policy_kwargs": {"net_arch": list(r.ppo_net_arch)}}
-    return AgentSpec("ppo", options, rollout_transitions=r.ppo_n_steps * n_envs)
 
 
 def roboclip_backbone_options(original: bool, backbone: str, pixels: str, task: Any) -> dict[str, Any]:

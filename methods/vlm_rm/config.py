@@ -6,7 +6,10 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from core.config import in_range, non_negative, positive
-from methods.common import StateModelFit
+from methods.state_fit import StateModelFit
+
+VLM_RM_VARIANTS = ("vlm-only",)
+"""vlm-only: r = w * f(s) without the task reward, VLM-RM's own reward."""
 
 
 @dataclass(frozen=True)

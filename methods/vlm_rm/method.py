@@ -33,8 +33,6 @@ from methods.common import (
 from methods.vlm_rm.reward import GoalBaselineReward
 
 DEFAULT_BACKBONE = "clip:ViT-H-14/laion2b_s32b_b79k"
-VLM_RM_VARIANTS = ("vlm-only",)
-"""vlm-only: r = w * f(s) without the task reward, VLM-RM's own reward."""
 BASELINE_PROMPTS = {"humanoid": "a humanoid robot", "cw10": "a robot gripper"}
 """The baseline prompt b per suite (VLM-RM's humanoid baseline; the analogue for MetaWorld)."""
 

@@ -222,9 +222,13 @@ def parse_visual(text: str) -> tuple[str, str | None]:
     return encoder, view
 
 
+WANDB_NAME_CHARS = "/\\#?%:"
+"""Characters W&B refuses in a project name."""
+
+
 @dataclass(frozen=True)
 class LogConfig:
-    """Console and TensorBoard output."""
+    """Console, TensorBoard and (optional) Weights & Biases output; no field enters a run's identity."""
 
     SECTION: ClassVar[str] = "log"
 
@@ -232,3 +236,29 @@ class LogConfig:
     """Write TensorBoard scalars under ``<run>/tb``."""
     progress: bool = True
     """Show a progress bar with steps/s and ETA."""
+    every: int = 4000
+    """Environment steps between scalar dumps (rollout/*, time/*, train/*, method/r_vlm_*; at the first step at or
+    after each multiple): one CW10 episode per env at 8 envs, 250 points in a 1M-step run, 2500 in a 10M one."""
+    wandb: bool = False
+    """Also log to Weights & Biases under ``<run>/wandb`` (``pip install 'mvr-harness[wandb]'``): the config, the
+    scalars of TensorBoard and the evaluation rows; a resume continues the same W&B run."""
+    wandb_project: str = "mvr-harness"
+    """W&B project."""
+    wandb_entity: str = ""
+    """W&B entity (user or team); empty: your default entity."""
+    wandb_group: str = ""
+    """W&B group of the run (e.g. a sweep's name); empty: none."""
+    wandb_mode: Literal["offline", "online", "disabled"] = "offline"
+    """``offline``: write locally, upload later with ``wandb sync <run>/wandb/offline-run-*``; ``online``: stream
+    (needs ``wandb login``); ``disabled``: no W&B (nor its import) with ``wandb`` on."""
+
+    def validate(self) -> None:
+        positive(self, "every")
+        at_most(self, MAX_STEPS, "every")
+        if not self.wandb_project.strip() or any(c in self.wandb_project for c in WANDB_NAME_CHARS):
+            raise ConfigError(f"log.wandb_project must be a non-empty name without any of {WANDB_NAME_CHARS}, got "
+                              f"{self.wandb_project!r}")
+        for name in ("wandb_project", "wandb_entity", "wandb_group"):
+            if len(getattr(self, name)) > 128:
+                raise ConfigError(f"log.{name} must be at most 128 characters (W&B's limit), got "
+                                  f"{len(getattr(self, name))}")

@@ -1,4 +1,8 @@
-"""The run directory's lock: one process trains in a run directory at a time (an flock that dies with it)."""
+"""The run directory's lock: one process trains in a run directory at a time (an flock that dies with it).
+
+``<run>/.lock`` holds ``<pid> <host>`` while a process holds the lock and is emptied when it releases it (truncated,
+not removed: removing it could race the next holder); a killed process leaves its line but no flock, so
+`lock_holder` names a holder only while its flock is held."""
 
 from __future__ import annotations
 

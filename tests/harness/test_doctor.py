@@ -21,6 +21,9 @@ from harness.doctor import (
     VersionFact,
     exit_code,
     findings,
+    probe_jax,
+    probe_torch,
+    probe_versions,
     render,
 )
 
@@ -62,10 +65,17 @@ def test_doctor_prints_every_item_and_exits_0_here(capsys: pytest.CaptureFixture
     labels = [line.split()[0] for line in out.splitlines()[1:] if line and not line.startswith(" ")]
     for label in ("machine", "agent", "VLM", "GL", "weights", "assets", "versions", "builds", "internals", "result"):
         assert label in labels, (label, out)
-    assert "backend cpu" in out and "CPU-only" in out and "torch 2.13.0" in out  # this machine's builds
+    # the builds the doctor reads on whatever machine runs this (a GPU server's differ from a laptop's)
+    facts = Facts()
+    probe_jax(facts)
+    probe_torch(facts)
+    probe_versions(facts)
+    assert f"backend {facts.jax.backend}" in out and (facts.jax.cuda_plugin or "CPU-only") in out
+    assert f"torch {facts.torch.version}" in out
     assert "usable (affinity" in out and "ms/frame" in out
     assert f"{MESH}    package data: " in out and "(sha256 ok)" in out  # the shipped mesh, nowhere else
-    assert "sbx-rl 0.28.0 (>=0.28.0,<0.29)" in out and "all present" in out
+    sbx = next(v for v in facts.versions if v.dist == "sbx-rl")
+    assert f"sbx-rl {sbx.installed} ({sbx.required})" in out and "all present" in out
     assert "harness weights fetch viclip-l" in out or "viclip-l " in out
     assert out.strip().splitlines()[-1].startswith("result") and out.strip().endswith("exit 0)")
 

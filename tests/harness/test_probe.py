@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import zlib
 from dataclasses import replace
 
 import numpy as np
@@ -357,3 +358,25 @@ def test_the_amplitude_is_the_term_the_agent_receives(small_set):
     furl = probe(method="furl", **kw).tasks[0].amplitude
     assert furl is not None and furl.form == "per sampled batch" and not math.isfinite(furl.spread)
     assert "learned with the agent" in furl.line()
+
+
+def test_each_task_of_a_probe_draws_its_own_null_scores(monkeypatch):
+    """The null reference rows are replicates: the instrument's generator is seeded per task, not by the run seed
+    alone (which gave every task the same draws)."""
+    import harness.probe.run as probe_run
+
+    draws: dict[str, list[float]] = {}
+
+    def fake_probe_task(task, m, scorer, *args, **kw):
+        draws.setdefault(task.key, []).extend(scorer.backbone.mean_progress(np.zeros((3, 2, task.obs_dim))))
+        return "row"
+
+    monkeypatch.setattr(probe_run, "prepare_sets", lambda *a, **k: None)
+    monkeypatch.setattr(probe_run, "_probe_task", fake_probe_task)
+    for _ in range(2):  # twice: the same draws again
+        probe_run.probe(tasks=["window-close", "push"], backbone="synthetic", workers=1, log=lambda _: None,
+                        sets={"seed": 5, "vlm.synthetic_progress": "null"})
+    wc, push = draws["cw10/window-close"], draws["cw10/push"]
+    assert wc[:3] == wc[3:] and push[:3] == push[3:]  # reproducible
+    assert wc[:3] != push[:3]  # and not one replicate shared by the tasks
+    assert probe_run.task_stream(5, "cw10/push") == [5, zlib.crc32(b"cw10/push")]

@@ -147,7 +147,8 @@ def test_a_kill_before_the_first_checkpoint_leaves_no_duplicate_rows(whole, toy,
     notes = []
     rerun = train_killed_then_resumed(cfg, monkeypatch, after=0, log=notes.append)
     assert rerun.status == "complete"
-    assert any("no checkpoint: starting from step 0, discarding 1 eval rows, 1 update rows" in n for n in notes), notes
+    assert any("no checkpoint to resume: starting from step 0, discarding 1 eval rows, 1 update rows" in n
+               for n in notes), notes
     assert _rows(rerun.path) == _rows(whole.path)
     assert _rows(rerun.path, "updates.csv") == _rows(whole.path, "updates.csv")
 

@@ -153,6 +153,11 @@ class SyntheticBackbone(VideoTextBackbone):
     def encode_video(self, frames: np.ndarray) -> np.ndarray:
         raise TypeError(f"{LABEL} reads states, not frames: call encode_states(states, views)")
 
+    def reseed(self, seed: int | Sequence[int]) -> None:
+        """Restart the generator (noise and null draws) from ``seed``: the probe gives each task its own stream."""
+        self.seed = seed if isinstance(seed, int) else [int(s) for s in seed]
+        self.rng = np.random.default_rng(seed)
+
     def state_dict(self) -> dict[str, Any]:
         """The noise generator's state: a checkpoint keeps it, so a resumed run draws the noise it would have."""
         return {"rng": self.rng.bit_generator.state}

@@ -5,7 +5,8 @@ A name resolves (`resolve_weights`, through `core.fetch.FileTable.locate`) from 
 ``weights=``), else its environment variable (e.g. ``MVR_HARNESS_VICLIP_L``), else a copy inside an installed
 package, else the cache ``$MVR_HARNESS_CACHE/weights/<name>/<file>``. An explicit path or a set variable that names
 no file, or a directory, is an error at once. A missing file raises `MissingWeightsError` naming every path tried and
-the ``harness weights fetch NAME`` command, before any training starts.
+the ``harness weights fetch NAME`` command, before any training starts; its hint names ``harness weights path``'s
+``--weights``, and `MissingWeightsError.for_run` words it for a run (the ``--set`` of `config_key`).
 
 `fetch_weights` downloads from the Hugging Face hub or, for S3D and R3M (not on the hub), their authors' URLs. The
 table records no exact size or sha256 for these files, so a fetch checks the approximate size (parameters x 4 bytes
@@ -88,8 +89,43 @@ BACKBONE_WEIGHTS: dict[str, tuple[str, ...]] = {"viclip-l": ("viclip-l", "viclip
 """Backbones whose weights may come from several official files, in the order they are looked for."""
 
 
+CONFIG_KEYS: dict[str, str | None] = {
+    "clip-bpe-vocab": None, "s3d-howto100m-dict": None, **{f"r3m-{depth}": "obs.weights" for depth in R3M_DRIVE_IDS},
+}
+"""The run-config key that gives a weight file's path where it is not ``vlm.weights``: ``obs.weights`` for the
+image encoders of obs.visual, None for the files a backbone reads beside its weights (only their variable)."""
+
+
+def config_key(name: str) -> str | None:
+    """The run-config key that takes an explicit path for weights ``name`` (``vlm.weights``), or None."""
+    return CONFIG_KEYS.get(name, "vlm.weights")
+
+
 class MissingWeightsError(MissingFileError, FileNotFoundError):
     """No weight file where one was looked for; the message names each path tried and the fetch command."""
+
+    def with_override(self, override: str | None) -> str:
+        """The message with its hint naming ``override`` (how the command at hand takes a path: ``--set
+        vlm.weights=PATH`` for a run) instead of ``harness weights path``'s ``--weights``; None: the variable only."""
+        text = str(self)
+        try:
+            spec = weight_spec(self.name)
+        except (UnknownNameError, ValueError):
+            return text
+        generic = f"(or point ${spec.env_var} or {WEIGHT_FILES.explicit_flag} at an existing file)"
+        if self.points_nowhere or not spec.env_var or not text.endswith(generic):
+            return text
+        hint = f"(or point ${spec.env_var} at an existing file" + (f", or pass {override})" if override else ")")
+        return text.removesuffix(generic) + hint
+
+    def for_run(self) -> str:
+        """The message as ``harness run``/``probe``/``sweep`` print it: the ``--set`` of the key that takes the path
+        (``clip:`` weights may be a backbone's or an obs.visual encoder's)."""
+        key = config_key(self.name)
+        override = f"--set {key}=PATH" if key else None
+        if key and self.name.startswith("clip:"):
+            override += " (obs.weights=PATH for an obs.visual encoder)"
+        return self.with_override(override)
 
 
 class WeightsVerificationError(FetchError):
