@@ -28,7 +28,7 @@ from tasks.humanoid.env import H1Env  # noqa: E402
 from tasks.humanoid.robot import H1_MODELS, STAND_JOINTS  # noqa: E402
 
 NINE = ("walk", "run", "stair", "slide", "stand", "sit_simple", "sit_hard", "balance_simple", "balance_hard")
-# HumanoidBench's own envs on mujoco 3.3.0, 5 seeded resets (shared/specs/humanoid-tasks.md section 1):
+# HumanoidBench's own envs (commit 791405f) on mujoco 3.3.0, 5 seeded resets (measured with that repository's code):
 # zero action / hold-keyframe action.
 HB_PASSIVE = {"stand": (34.3, 54.9), "walk": (6.3, 9.7), "run": (6.2, 9.6), "stair": (8.3, 11.5),
               "slide": (8.3, 11.5), "sit_simple": (617.1, 647.2), "sit_hard": (6.6, 6.4),

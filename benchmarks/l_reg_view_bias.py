@@ -22,7 +22,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from harness.probe.metrics import spearman  # noqa: E402
+from core.stats import spearman  # noqa: E402
 from methods.mvr.data import SegmentDataset  # noqa: E402
 from methods.mvr.relevance import RelevanceModel  # noqa: E402
 from methods.mvr.trainer import FitSettings, fit  # noqa: E402

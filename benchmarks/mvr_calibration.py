@@ -28,7 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from harness.probe.metrics import spearman  # noqa: E402
+from core.stats import spearman  # noqa: E402
 from harness.probe.run import probe  # noqa: E402
 from harness.probe.sets import ProbeRecipe, probe_set  # noqa: E402
 from reports.tabular import SimpleTable  # noqa: E402

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import os
 import shlex
 import sys
@@ -33,13 +32,19 @@ import time
 from pathlib import Path
 
 import numpy as np
+from ladder_analysis import iqm_ci
 from oracle_study import REDUCED, diagnostics, read_rows, report_argv, run_dirs
 
-GRID = "oracle-ladder"
-DEFAULT_OUT = str(Path.home() / "mvr-runs" / "oracle-ladder")
+GRIDS = ("oracle-ladder-code", "oracle-ladder")
+"""The ladder at MVR's code calibration (issue 32, the default) and the first ladder (issue 25, as recorded)."""
+CODE_REDUCED = {k: v for k, v in REDUCED.items() if k != "mvr.max_epochs"}
+"""The code-calibration ladder's settings: the first ladder's, but f's fits not capped at 10 epochs, so MVR's
+minimum of 10^4 updates (its code's) acts; the D-paper arm sets the cap itself, as the first ladder ran."""
+FIT_FROZEN_KEYS = ("mvr.",)
+"""The settings the frozen arm's probe fit shares with the runs (f's size, batch, pairs): the ``mvr.*`` ones."""
 PAPER_AGENT = {
-    # the paper's TQC (methods.md): 8 envs, [256, 256, 256], 16 gradient steps per 16 transitions; MVR as REDUCED
-    **{k: v for k, v in REDUCED.items() if not k.startswith(("env.", "agent."))},
+    # the paper's TQC (MVR's code on SBX): 8 envs, [256, 256, 256], 16 gradient steps per 16 transitions; MVR as REDUCED
+    **{k: v for k, v in CODE_REDUCED.items() if not k.startswith(("env.", "agent."))},
     "env.n_envs": "8", "agent.net_arch": "256,256,256", "agent.gradient_steps": "16",
     "agent.learning_starts": "2000", "agent.buffer_size": "100000",
     "eval.every": "5000", "eval.episodes": "5", "checkpoint.every": "10000",
@@ -47,6 +52,7 @@ PAPER_AGENT = {
 """The GPU version: paper agent settings; sized by ``--gpu`` (fewer steps and arms) to fit 8 minutes on one GPU."""
 GPU_STEPS = 20_000
 GPU_FILTER = ("--tasks", "window-close", "--seeds", "0", "--methods", "task-only,mvr,oracle")
+"""One seed of every arm on window-close (10 runs at the code grid; fit the frozen reward first: --fit-frozen)."""
 
 
 def arm_name(method: str, variant: str) -> str:
@@ -62,25 +68,37 @@ def arm_name(method: str, variant: str) -> str:
     return "?"
 
 
-def sweep_argv(steps: int, workers: int, out: str, sets: dict[str, str], filters: list[str]) -> list[str]:
-    argv = ["sweep", "--grid", GRID, "--steps", str(steps), "--workers", str(workers), "--out", out, *filters]
+def sweep_argv(grid: str, steps: int, workers: int, out: str, sets: dict[str, str], filters: list[str]) -> list[str]:
+    argv = ["sweep", "--grid", grid, "--steps", str(steps), "--workers", str(workers), "--out", out, *filters]
     for key, value in sets.items():
         argv += ["--set", f"{key}={value}"]
     return argv
 
 
-T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262}
-"""Student-t 97.5 % quantiles by degrees of freedom (a 95 % interval of a mean over few seeds)."""
+ROOT = Path(__file__).resolve().parents[1]
 
 
-def mean_ci(x: list[float]) -> tuple[float, float]:
-    """Mean and the half-width of its 95 % t-interval (0 for one value)."""
-    v = np.asarray([a for a in x if math.isfinite(a)], np.float64)
-    if len(v) == 0:
-        return float("nan"), float("nan")
-    if len(v) == 1:
-        return float(v[0]), 0.0
-    return float(v.mean()), float(T95.get(len(v) - 1, 1.96) * v.std(ddof=1) / math.sqrt(len(v)))
+def fit_frozen(out: str, tasks: list[str], sets: dict[str, str]) -> None:
+    """The frozen arm's f: fitted once on each task's probe set, scored by the clean oracle, with the runs' MVR
+    settings (the code calibration, the ladder's f), saved to ``OUT/frozen-rewards/cw10/<task>``."""
+    from experiments.grids import CLEAN_ORACLE, FROZEN_REWARDS
+    from harness.probe.run import probe
+
+    mvr = {k: v for k, v in sets.items() if k.startswith(FIT_FROZEN_KEYS)}
+    for task in tasks:
+        probe(suite="cw10", tasks=[task], method="mvr", sets={"variant": "sparse", **dict(CLEAN_ORACLE), **mvr},
+              save_reward=Path(out) / FROZEN_REWARDS, workers=1)
+
+
+def write_analysis(out: Path, report_dir: Path, records: Path | None) -> str:
+    """arms.md, contrasts.md and refits.md (`ladder_analysis`) from the runs under ``out`` and the records."""
+    from ladder_analysis import arm_table, contrast_table, merge, refit_table, runs_from_dirs, runs_from_records
+
+    runs = merge(runs_from_dirs(out), runs_from_records(records) if records and records.is_file() else [])
+    parts = {"arms.md": arm_table(runs), "contrasts.md": contrast_table(runs), "refits.md": refit_table(runs)}
+    for name, text in parts.items():
+        (report_dir / name).write_text(text)
+    return "\n".join(parts.values())
 
 
 def groups(out: str) -> dict[tuple[str, str, str], list[Path]]:
@@ -92,9 +110,10 @@ def groups(out: str) -> dict[tuple[str, str, str], list[Path]]:
 
 
 def curves(out: str) -> tuple[str, list[dict[str, object]]]:
-    """Success against steps per task and arm: mean and 95 % CI over seeds; a Markdown table and CSV rows."""
+    """Success against steps per task and arm: IQM over seeds with its 95 % stratified-bootstrap interval; a
+    Markdown table and CSV rows."""
     rows: list[dict[str, object]] = []
-    lines = ["| task | arm | method/variant | seeds | success at each evaluation (mean ± 95 % CI) | over all evals |",
+    lines = ["| task | arm | method/variant | seeds | success at each evaluation (IQM [95 % CI]) | over all evals |",
              "|---|---|---|---|---|---|"]
     for (task, arm, mv), runs in sorted(groups(out).items()):
         evals = [read_rows(r / "eval.csv") for r in runs]
@@ -102,18 +121,18 @@ def curves(out: str) -> tuple[str, list[dict[str, object]]]:
         cells = []
         for s in steps:
             vals = [e["success_rate"] for ev in evals for e in ev if int(e["step"]) == s]
-            m, h = mean_ci(vals)
-            rows.append({"task": task, "arm": arm, "run": mv, "step": s, "seeds": len(vals), "success_mean": m,
-                         "success_ci95": h})
-            cells.append(f"{m:.2f}±{h:.2f}")
-        overall = mean_ci([float(np.mean([e["success_rate"] for e in ev])) for ev in evals if ev])
+            i = iqm_ci(vals)
+            rows.append({"task": task, "arm": arm, "run": mv, "step": s, "seeds": len(vals), "success_iqm": i.point,
+                         "success_low": i.low, "success_high": i.high})
+            cells.append(f"{i.point:.2f} [{i.low:.2f}, {i.high:.2f}]")
+        o = iqm_ci([float(np.mean([e["success_rate"] for e in ev])) for ev in evals if ev])
         lines.append(f"| {task} | {arm} | {mv} | {len(runs)} | {' '.join(cells)} | "
-                     f"{overall[0]:.3f} ± {overall[1]:.3f} |")
+                     f"{o.point:.3f} [{o.low:.3f}, {o.high:.3f}] |")
     return "\n".join(lines) + "\n", rows
 
 
 def plot_curves(rows: list[dict[str, object]], path: Path) -> None:
-    """One panel per task: each arm's mean success with its 95 % band."""
+    """One panel per task: each arm's IQM success with its 95 % bootstrap band."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -125,10 +144,10 @@ def plot_curves(rows: list[dict[str, object]], path: Path) -> None:
         for run in sorted({str(r["run"]) for r in rows if r["task"] == task}):
             rr = [r for r in rows if r["task"] == task and r["run"] == run]
             x = np.array([r["step"] for r in rr], float)
-            m = np.array([r["success_mean"] for r in rr], float)
-            h = np.array([r["success_ci95"] for r in rr], float)
+            m = np.array([r["success_iqm"] for r in rr], float)
+            lo, hi = (np.array([r[k] for r in rr], float) for k in ("success_low", "success_high"))
             (line,) = ax.plot(x, m, label=f"{rr[0]['arm']} {run}")
-            ax.fill_between(x, m - h, m + h, color=line.get_color(), alpha=0.15)
+            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.15)
         ax.set(title=task, xlabel="env steps", ylabel="success rate", ylim=(-0.05, 1.05))
         ax.legend(fontsize=7)
     fig.tight_layout()
@@ -188,11 +207,18 @@ def main() -> int:
     from experiments.grids import LADDER_TASKS
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--grid", default=GRIDS[0], choices=GRIDS,
+                   help="oracle-ladder-code: MVR at its code's calibration (issue 32); oracle-ladder: the first one")
     p.add_argument("--steps", type=int, default=100_000)
+    p.add_argument("--fit-frozen", action="store_true",
+                   help="first fit the frozen arm's f on each task's probe set (harness probe --save-reward) into "
+                        "OUT/frozen-rewards/cw10/<task>")
+    p.add_argument("--records", default="reports/examples/oracle-ladder/long_table.csv",
+                   help="the first ladder's recorded runs: its A, B and C runs (unchanged settings) count where no "
+                        "new run of that seed exists ('' for none)")
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--out", default=None, help=f"run directories (default {DEFAULT_OUT}; --gpu: that + '-gpu')")
-    p.add_argument("--report-dir", default=None,
-                   help="report folder (default reports/examples/oracle-ladder; --gpu: oracle-ladder-gpu)")
+    p.add_argument("--out", default=None, help="run directories (default ~/mvr-runs/GRID; --gpu: that + '-gpu')")
+    p.add_argument("--report-dir", default=None, help="report folder (default reports/examples/GRID[-gpu])")
     p.add_argument("--tasks", default=None, help="run only these ladder tasks (comma list)")
     p.add_argument("--methods", default=None, help="run only these methods (task-only, oracle, mvr)")
     p.add_argument("--seeds", default=None, help="run only these seeds (e.g. 0-2)")
@@ -206,8 +232,9 @@ def main() -> int:
     p.add_argument("--report-only", action="store_true", help="only rebuild the report from existing runs")
     a = p.parse_args()
     suffix = "-gpu" if a.gpu else ""  # the GPU version's runs have other settings: never the same folders
-    a.out = a.out or DEFAULT_OUT + suffix
-    a.report_dir = a.report_dir or f"reports/examples/oracle-ladder{suffix}"
+    a.out = str(Path(a.out or Path.home() / "mvr-runs" / f"{a.grid}{suffix}").resolve())
+    a.report_dir = str(Path(a.report_dir or f"reports/examples/{a.grid}{suffix}").resolve())
+    code = a.grid == "oracle-ladder-code"
     if a.experts:
         text = expert_rung(list(LADDER_TASKS), a.expert_episodes)
         Path(a.report_dir).mkdir(parents=True, exist_ok=True)
@@ -226,13 +253,13 @@ def main() -> int:
     for flag, value in (("--tasks", a.tasks), ("--methods", a.methods), ("--seeds", a.seeds)):
         if value:
             filters += [flag, value]
-    sets, steps = REDUCED, a.steps
+    sets, steps = (CODE_REDUCED if code else REDUCED), a.steps
     if a.gpu:
         sets, steps = PAPER_AGENT, GPU_STEPS
         filters = filters or list(GPU_FILTER)
         # several JAX processes share the one GPU: each takes memory as it needs it, not 75 % up front
         os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
-    sweep, report = sweep_argv(steps, a.workers, a.out, sets, filters), report_argv(a.out, a.report_dir)
+    sweep, report = sweep_argv(a.grid, steps, a.workers, a.out, sets, filters), report_argv(a.out, a.report_dir)
     if a.print:
         print("harness " + shlex.join(sweep))
         print("harness " + shlex.join(report))
@@ -240,6 +267,10 @@ def main() -> int:
     from harness.cli import main as harness
 
     t0 = time.time()
+    if code and a.fit_frozen:
+        fit_frozen(a.out, [t for t in LADDER_TASKS if not a.tasks or t in a.tasks.split(",")], sets)
+    Path(a.out).mkdir(parents=True, exist_ok=True)
+    os.chdir(a.out)  # the frozen arm's reward_from is relative to the run root (experiments.grids.FROZEN_REWARDS)
     if not a.report_only:
         rc = harness(sweep)
         if rc != 0:
@@ -250,7 +281,8 @@ def main() -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     table, rows = curves(a.out)
     with (out_dir / "curves.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=["task", "arm", "run", "step", "seeds", "success_mean", "success_ci95"])
+        w = csv.DictWriter(fh, fieldnames=["task", "arm", "run", "step", "seeds", "success_iqm", "success_low",
+                                            "success_high"])
         w.writeheader()
         w.writerows(rows)
     if rows:
@@ -260,6 +292,8 @@ def main() -> int:
     (out_dir / "diagnostics.md").write_text(diag)
     print(table)
     print(diag)
+    if code:
+        print(write_analysis(Path(a.out), out_dir, Path(ROOT / a.records) if a.records else None))
     print(f"{(time.time() - t0) / 60:.1f} min", file=sys.stderr)
     return rc
 

@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 from oracle_study import read_rows, run_dirs
 
+from core.stats import spearman
+
 STAGES = (0.0, 0.25, 0.5, 0.75, 1.01)
 """Progress bins of the stage table: [0, 0.25), [0.25, 0.5), [0.5, 0.75), [0.75, 1]."""
 
@@ -44,15 +46,6 @@ def episodes_states(task: str, episodes: int, expert: bool) -> tuple[np.ndarray,
             succ.append(float(info.get("success", 0.0)))
         env.close()
     return np.stack(xs), np.array(ids), np.array(succ)
-
-
-def spearman(a: np.ndarray, b: np.ndarray) -> float:
-    """Spearman's rank correlation (average ranks for ties)."""
-    from scipy.stats import spearmanr
-
-    if np.std(a) == 0 or np.std(b) == 0:
-        return float("nan")
-    return float(spearmanr(a, b).statistic)
 
 
 def measure_run(run: Path, expert: tuple, random: tuple) -> dict[str, object]:

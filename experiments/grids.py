@@ -133,6 +133,51 @@ def _ladder() -> tuple[Block, ...]:
     return tuple(blocks)
 
 
+CODE_LADDER_SEEDS = {"window-close": {"wide": tuple(range(10)), "narrow": tuple(range(5))},
+                     "handle-press-side": {"wide": (0, 1, 2), "narrow": (0, 1, 2)}}
+"""Seeds of the ladder at MVR's code calibration: window-close 10 for B, D and frozen (their successes are sporadic),
+5 for the other arms; handle-press-side 3 for each of its arms."""
+CLEAN_ORACLE = (("vlm.backbone", "synthetic"),)
+"""The synthetic instrument at its defaults: a real VLM's cosine units (0.20 + 0.04 * progress), no bias, no noise."""
+BIASED_ORACLE_BIAS = "az000=0.012"
+BIASED_ORACLE_NOISE = 0.002
+"""The first ladder's view bias (0.3 on az000) and noise (0.05) on the 0..1 scale, in the instrument's cosine units."""
+FROZEN_REWARDS = "frozen-rewards"
+"""Where the frozen arm's rewards are (``<run root>/frozen-rewards/cw10/<task>``, written by
+``benchmarks/oracle_ladder.py --fit-frozen``); the ladder's sweeps run with the run root as working directory."""
+
+
+def frozen_reward(task: str) -> str:
+    """The frozen arm's ``reward_from`` for ``task``: relative to the run root (see `FROZEN_REWARDS`)."""
+    return f"{FROZEN_REWARDS}/cw10/{task}"
+
+
+def _code_ladder() -> tuple[Block, ...]:
+    """The ladder again, MVR at its code's calibration (issue 32): A, B, C (w 0.1, 1), D (clean oracle), D-biased,
+    D-paper (the first ladder's D: paper-literal, 0..1 instrument with its bias), frozen, E (null), F (dense)."""
+    blocks: list[Block] = []
+    for task, seeds in CODE_LADDER_SEEDS.items():
+        wide, narrow = seeds["wide"], seeds["narrow"]
+        full = task == "window-close"
+        blocks += [_rung(task, narrow, "task-only", None),                                             # A
+                   _rung(task, wide, "task-only", "sparse"),                                            # B
+                   _rung(task, narrow, "oracle", "sparse",                                              # C
+                         axes=(("oracle.weight", LADDER_WEIGHTS if full else (1.0,)),)),
+                   _rung(task, wide, "mvr", "sparse", sets=CLEAN_ORACLE),                               # D
+                   _rung(task, wide, "mvr", "sparse", sets=CLEAN_ORACLE,                                # frozen
+                         axes=(("reward_from", (frozen_reward(task),)),)),
+                   _rung(task, narrow, "mvr", "sparse", sets=CLEAN_ORACLE,                              # E
+                         axes=(("vlm.synthetic_progress", ("null",)),))]
+        if full:
+            blocks += [_rung(task, narrow, "mvr", "sparse", sets=(*CLEAN_ORACLE,                       # D-biased
+                                                                    ("vlm.synthetic_noise", BIASED_ORACLE_NOISE)),
+                             axes=(("vlm.synthetic_bias", (BIASED_ORACLE_BIAS,)),)),
+                       _rung(task, narrow, "mvr", "sparse", axes=(("mvr.score_scale", (1.0,)),),         # D-paper
+                             sets=(*(kv for kv in LADDER_MVR if kv[0] != "mvr.score_scale"), ("mvr.max_epochs", 10))),
+                       _rung(task, narrow, "mvr", None, sets=CLEAN_ORACLE)]                              # F
+    return tuple(blocks)
+
+
 PIXEL_OBS = "r3m-50:corner2"
 """The pixel study's observation (``obs.visual``): R3M ResNet-50 features of the ``corner2`` view appended to the
 state. The paper names "R3M-ViT", of which no checkpoint is released (R3M's loader offers ResNet-18/34/50 only),
@@ -194,6 +239,13 @@ GRIDS: dict[str, Grid] = {g.name: g for g in (
          "straight from the oracle at w=0.1 and 1 (C), MVR-Sparse with the oracle (D) and the null VLM (E), MVR-Dense "
          "with the oracle (F); window-close (5 seeds; F and D at w=1: 3) and handle-press-side (3 seeds)", _ladder(),
          "no paper table: the harness's end-to-end check (benchmarks/oracle_ladder.py)", in_paper=False),
+    Grid("oracle-ladder-code", "The oracle ladder at MVR's code calibration (tau 0.1, x100, clip 5, 10^4 minimum "
+         "updates) and a real VLM's cosine units: A, B, C (w 0.1, 1), D (clean oracle), D-biased, D-paper (the first "
+         "ladder's D, paper-literal), frozen (f fitted once on the probe set, kept from step 0), E (null), F (dense); "
+         "window-close (10 seeds for B, D, frozen; 5 for the rest) and handle-press-side (A, B, C at w=1, D, frozen, "
+         "E; 3 seeds)", _code_ladder(),
+         "no paper table: the harness's end-to-end check (benchmarks/oracle_ladder.py --grid oracle-ladder-code)",
+         in_paper=False),
 )}
 """The paper's studies by name. ``--grid paper`` is their union (shared runs, e.g. MVR's, run once)."""
 PAPER_GRID = "paper"

@@ -29,11 +29,11 @@ from typing import Any
 
 import numpy as np
 
+from core.stats import pearson
 from harness.analysis_report import latex_tables, markdown_report, write_outputs
 from harness.analysis_results import MIN_SEGMENTS, RunAnalysis, Trajectory
 from harness.trained import TrainedRun, load_trained
 from methods.base import Episode, Segment
-from methods.common import pearson
 from runtime.evaluation import LAST_STEPS, Rollout
 from runtime.runs import RunDir, RunDirError
 from runtime.shaping import Shaping

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from methods.common import pearson
+from core.stats import pearson
 
 MIN_SEGMENTS = 3
 """A trajectory's own corr(f^VLM, r_task) needs at least this many segments (else it is undefined)."""

@@ -261,11 +261,3 @@ def load_torch_state(model: nn.Module, optimizer: torch.optim.Optimizer, state: 
                            for n, t in v.items()} for k, v in opt["state"].items()},
         "param_groups": opt["param_groups"],
     })
-
-
-def pearson(x: list[float], y: list[float]) -> float:
-    """Correlation of two series (nan for fewer than 3 points or a constant series)."""
-    a, b = np.asarray(x, np.float64), np.asarray(y, np.float64)
-    if len(a) < 3 or a.std() == 0 or b.std() == 0:
-        return float("nan")
-    return float(np.corrcoef(a, b)[0, 1])

@@ -5,6 +5,17 @@ run directories only: task facts and method titles come from each run's ``meta.j
 ``tasks``, ``methods`` or ``harness``.
 """
 
+from core.stats import (
+    Interval,
+    aggregate_intervals,
+    aggregate_mean,
+    average_ranks,
+    iqm,
+    optimality_gap,
+    performance_profile,
+    rank_rows,
+    stratified_bootstrap_ci,
+)
 from reports.catalog import METRICS, Catalog
 from reports.checks import ReportCheckError, check_runs
 from reports.load import (
@@ -26,17 +37,6 @@ from reports.references import (
     reference_table,
 )
 from reports.report import FORMATS, ReportResult, build_report
-from reports.stats import (
-    Interval,
-    aggregate_intervals,
-    aggregate_mean,
-    average_ranks,
-    iqm,
-    optimality_gap,
-    performance_profile,
-    rank_rows,
-    stratified_bootstrap_ci,
-)
 from reports.suite import SuiteReport
 from reports.tables import Cell, Column, ResultTable, render, to_csv, to_latex, to_markdown
 

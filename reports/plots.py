@@ -16,7 +16,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from reports.stats import Interval
+from core.stats import Interval
 
 PLOT_FORMATS = ("png", "pdf")
 

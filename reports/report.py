@@ -14,13 +14,13 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from core.stats import Ties
 from reports.catalog import Catalog
 from reports.checks import ReportCheckError, check_runs
 from reports.grouping import group_runs
 from reports.load import LONG_TABLE_COLUMNS, RunRecord, load_runs, long_table, run_score, task_score
 from reports.normalisation import DESCRIPTIONS, check_normalisation
 from reports.references import load_reference, resolve_reference_names
-from reports.stats import Ties
 from reports.suite import ABLATION_BASE, METRIC_TITLES, SuiteReport, build_suite
 from reports.suite_figures import suite_plots
 from reports.tables import ResultTable, SimpleTable, render

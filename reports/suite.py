@@ -13,13 +13,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from core.stats import Interval, Ties, aggregate_intervals, mean_std
 from reports.catalog import Catalog
 from reports.grouping import column_title, order_labels, scored_runs
 from reports.load import RunRecord, task_score
 from reports.marks import column_flags, mark_table, merge, pooled_note
 from reports.normalisation import DESCRIPTIONS
 from reports.references import place_references
-from reports.stats import Interval, Ties, aggregate_intervals, mean_std
 from reports.tables import Cell, Column, ResultTable, SimpleTable, finalize
 
 ABLATION_BASE = "mvr"

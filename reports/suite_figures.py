@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from core.stats import performance_profile_ci
 from reports.catalog import Catalog
 from reports.load import RunRecord, curve
 from reports.marks import column_flags, entry, expected_seeds, flags, legend, merge, pooled_note
 from reports.plots import plot_ablation, plot_aggregates, plot_learning_curves, plot_performance_profiles
-from reports.stats import performance_profile_ci
 from reports.suite import ABLATION_BASE, METRIC_TITLES, SuiteReport, normalised_per_task
 
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from reports.stats import Ties, average_ranks, rank_rows
+from core.stats import Ties, average_ranks, rank_rows
 from reports.tabular import SimpleTable, latex_float, latex_tabular, markdown_table, md_escape, tex_escape
 
 CHECK_MD = "✓"

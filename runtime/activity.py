@@ -74,6 +74,9 @@ def no_op_reason(method: Any, activity: Activity, *, steps: int, episodes: int, 
     if not activity.known or not acts_on_reward(method):
         return None
     name = method.name or type(method).__name__
+    trained_on = 0 <= activity.first_change_step < steps  # a change at the last step reaches no gradient step
+    if activity.acted_steps or trained_on:
+        return None
     if method.filming is not None and activity.filmed == 0:
         if episodes == 0:
             first = n_envs * episode_steps
@@ -81,16 +84,13 @@ def no_op_reason(method: Any, activity: Activity, *, steps: int, episodes: int, 
                     f"of episodes up to {episode_steps} steps: the first ends near step {first}); train for more "
                     "steps or with fewer envs (env.n_envs)")
         return f"{name} never filmed an episode: {episodes} training episodes finished, it asked to film none"
-    trained_on = 0 <= activity.first_change_step < steps  # a change at the last step reaches no gradient step
-    if not trained_on and activity.acted_steps == 0:
-        if activity.changes:
-            why = f"its first change came at the run's last step ({steps}), so the agent never trained on it"
-        elif activity.updates == 0:
-            why = f"no update was due in {steps} steps"
-        elif activity.last_skip:
-            why = (f"its {activity.updates} update(s) skipped ({activity.last_skip}: {activity.segments} segments "
-                   f"from {activity.filmed} filmed episodes)")
-        else:
-            why = f"its {activity.updates} update(s) left it unchanged"
-        return f"{name} never changed the reward: {why}; the run trained as task-only"
-    return None
+    if activity.changes:
+        why = f"its first change came at the run's last step ({steps}), so the agent never trained on it"
+    elif activity.updates == 0:
+        why = f"no update was due in {steps} steps"
+    elif activity.last_skip:
+        why = (f"its {activity.updates} update(s) skipped ({activity.last_skip}: {activity.segments} segments "
+               f"from {activity.filmed} filmed episodes)")
+    else:
+        why = f"its {activity.updates} update(s) left it unchanged"
+    return f"{name} never changed the reward: {why}; the run trained as task-only"

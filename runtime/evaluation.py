@@ -8,12 +8,13 @@ itself (``harness analyze`` and ``inspect`` play the same episodes, more of them
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from core.stats import spearman
 from runtime.envs import TrackedEnv
 
 if TYPE_CHECKING:
@@ -83,15 +84,22 @@ def rollouts(agent: Any, env: TrackedEnv | VisualEnv, episodes: int, initial: di
 
 
 def evaluate(agent: Any, env: TrackedEnv | VisualEnv, episodes: int, initial: dict[str, Any],
-             deterministic: bool = True, method: Any = None, success_bar: float | None = None) -> dict[str, float]:
+             deterministic: bool = True, method: Any = None, success_bar: float | None = None,
+             progress: Callable[[np.ndarray], np.ndarray] | None = None) -> dict[str, float]:
     """Run ``episodes`` episodes from the snapshot ``initial``; return the eval.csv row (without step).
+
+    With the task's ground-truth ``progress``: ``progress_mean`` over the episodes' states, and for each quantity the
+    method learns per state (`RewardMethod.state_signals`, MVR's f) its mean ``<symbol>_mean`` and Spearman
+    ``corr_<symbol>_progress`` with progress over those states: does the agent climb f without climbing progress?
 
     With a ``method`` whose r_VLM enters every step (``shape.per_step``):
     ``r_vlm_mean`` (mean r_VLM per episode) and ``r_vlm_abs_last100_success`` (mean
     |r_VLM| over the last `LAST_STEPS` steps of successful episodes; success as `Rollout.succeeded` with
     ``success_bar``), the quantity of the paper's automatic-shaping claim, tracked over training."""
     returns, successes, lengths, r_vlm, tail = [], [], [], [], []
+    states: list[np.ndarray] = []
     for ep in rollouts(agent, env, episodes, initial, deterministic):
+        states.append(np.asarray(ep.observations, np.float32))
         returns.append(ep.task_return)
         successes.append(ep.final_success)
         lengths.append(ep.length)
@@ -111,4 +119,19 @@ def evaluate(agent: Any, env: TrackedEnv | VisualEnv, episodes: int, initial: di
         row["r_vlm_mean"] = float(np.mean(r_vlm))
     if tail:
         row["r_vlm_abs_last100_success"] = float(np.mean(tail))
+    if progress is not None and states:
+        row.update(signals_on_states(np.concatenate(states), progress, method))
     return row
+
+
+def signals_on_states(states: np.ndarray, progress: Callable[[np.ndarray], np.ndarray],
+                      method: Any = None) -> dict[str, float]:
+    """Ground-truth progress of ``states`` [N, obs_dim] and, per state signal of ``method``, its mean and Spearman
+    correlation with progress (eval.csv's ``progress_mean``, ``f_mean``, ``corr_f_progress``)."""
+    p = np.asarray(progress(states[None]), np.float64)[0]
+    out = {"progress_mean": float(p.mean())}
+    for signal in (method.state_signals(states) if method is not None else []):
+        v = np.asarray(signal.values, np.float64)
+        out[f"{signal.symbol}_mean"] = float(v.mean())
+        out[f"corr_{signal.symbol}_progress"] = spearman(v, p)
+    return out

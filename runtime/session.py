@@ -32,7 +32,7 @@ from runtime.runs import (
     config_digest,
 )
 from runtime.scalars import TrainingScalars, session_scalars
-from runtime.session_checkpoint import restore_checkpoint, write_checkpoint
+from runtime.session_checkpoint import load_reward, restore_checkpoint, write_checkpoint
 from runtime.shaping import Shaping
 from runtime.stops import RunStopped, StopRequest
 from runtime.video import VideoScorer
@@ -137,6 +137,10 @@ class TrainingSession:
         # on-policy agents (PPO) keep no replay buffer: nothing to relabel or checkpoint between rollouts
         self.buffer: agent_lib.ShapedReplayBuffer | None = getattr(self.agent, "replay_buffer", None)
         self.method.setup(self.scorer.backbone.encode_text if self.scorer is not None else None)
+        self.frozen = bool(cfg.reward_from)
+        """The method's reward was loaded from ``reward_from`` and is kept: never updated, filmed or relabeled."""
+        if self.frozen:
+            load_reward(self.method, Path(cfg.reward_from))
         if self.method.shape.sample_time:
             if self.buffer is None:
                 raise ValueError(f"method {cfg.method!r} rewards sampled batches and needs an off-policy agent "
@@ -178,7 +182,7 @@ class TrainingSession:
         ep = Episode(index=self.episodes_seen, env_rank=rank, end_step=self.steps, **record)
         self.episodes_seen += 1
         self.method.on_episode(ep)
-        views = self.method.wants_render(ep)
+        views = self.method.wants_render(ep) if not self.frozen else []
         if views and self.scorer is not None:
             segments = self.scorer.score_episode(ep, views)
             self.activity.filmed += 1
@@ -191,7 +195,7 @@ class TrainingSession:
         step = self.steps
         if step == self.started_at_step and step > 0:
             return  # the boundary a resume starts from was handled before the checkpoint
-        report = self.method.update(step)
+        report = self.method.update(step) if not self.frozen else None
         if self.relay is not None and step > self.cfg.agent.learning_starts:  # when the agents train
             self.relay.train()
         if report is not None:
@@ -225,7 +229,8 @@ class TrainingSession:
 
     def run_eval(self, step: int) -> dict[str, float]:
         row = evaluate(self.agent, self.eval_env, self.cfg.eval.episodes, self.eval_initial,
-                       self.cfg.eval.deterministic, self.method, success_bar=success_bar(self.task))
+                       self.cfg.eval.deterministic, self.method, success_bar=success_bar(self.task),
+                       progress=self.task.progress)
         row = {"step": float(step), **row, "wall_s": round(self.wall_elapsed(), 1)}
         self.run.append_eval(row)
         self.last_eval_step = step

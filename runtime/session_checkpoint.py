@@ -111,6 +111,22 @@ def restore_checkpoint(s: Any, ckpt: Path, state: dict[str, Any]) -> None:
     s.wall_before = float(state.get("wall_s", 0.0))
 
 
+def load_reward(method: Any, path: Path) -> None:
+    """Load a saved method state (``harness probe --save-reward``) into a fresh method: the run's ``reward_from``.
+    A missing file, one that is not a saved state, or one from another method or config, is a one-line RunDirError
+    naming it and the command that writes one."""
+    if not path.with_suffix(".json").is_file():  # (a state tree: PATH.json + PATH.npz)
+        raise RunDirError(f"reward_from={str(path)!r} does not exist; write one with harness probe --method "
+                          f"{method.name} --save-reward DIR (then reward_from=DIR/<suite>/<task>)")
+    try:
+        method.load_state_dict(load_tree(path))
+    except (OSError, KeyError, ValueError, EOFError, RuntimeError, zipfile.BadZipFile) as err:
+        raise RunDirError(f"reward_from={str(path)!r} is not a saved {method.name} reward of this config "
+                          f"({type(err).__name__}: {str(err).splitlines()[0][:200] if str(err) else ''}); write it "
+                          f"again with harness probe --method {method.name} --save-reward DIR and the run's --set "
+                          "values") from None
+
+
 def _json_num(obj: Any) -> Any:
     if isinstance(obj, np.generic):
         return obj.item()

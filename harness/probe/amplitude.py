@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from harness.probe.metrics import spearman
+from core.stats import spearman
 from harness.probe.scoring import episode_record
 from harness.probe.sets import ProbeEpisode, ProbeSet
 from methods.base import RewardMethod, Segment

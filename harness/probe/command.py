@@ -51,6 +51,9 @@ def add_probe_cli(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-fit", dest="fit", action="store_false",
                    help="skip fitting the method's reward on the probe set for its amplitude (MVR at the code's "
                         "calibration fits 10^4 updates: minutes on a CPU)")
+    p.add_argument("--save-reward", default=None, metavar="DIR",
+                   help="save each task's reward fitted on the probe set to DIR/<suite>/<task>; a run keeps it from "
+                        "step 0 with --set reward_from=DIR/<suite>/<task> (no refit, no relabel)")
     p.set_defaults(handler=run_probe_cli)
     return p
 
@@ -65,7 +68,7 @@ def run_probe_cli(args: argparse.Namespace) -> int:
     result = probe(suite=args.suite, tasks=args.tasks, method=args.method, backbone=args.backbone, views=args.views,
                    prompt=args.prompt, sets=sets, checkpoint=Path(args.checkpoint) if args.checkpoint else None,
                    cache=Path(args.cache) if args.cache else None, refresh=args.refresh, workers=args.workers,
-                   fit=args.fit)
+                   fit=args.fit, save_reward=Path(args.save_reward) if args.save_reward else None)
     print(signal_table(result.rows).to_markdown())
     print(result.summary)
     for t in result.tasks:

@@ -19,6 +19,7 @@ from typing import Any
 
 import tasks as task_registry
 from core.config import ConfigError
+from core.state_io import save_tree
 from harness.probe.amplitude import Amplitude, amplitude
 from harness.probe.report import summary_line
 from harness.probe.scoring import Signal, SignalRow, film, learned, measure_all
@@ -127,7 +128,7 @@ def probe(*, suite: str = "cw10", tasks: Sequence[str] | None = None, method: st
           backbone: str | None = None, views: Sequence[str] | None = None, prompt: str | None = None,
           sets: dict[str, Any] | None = None, checkpoint: Path | None = None, recipe: ProbeRecipe | None = None,
           cache: Path | None = None, refresh: bool = False, workers: int | None = None, fit: bool = True,
-          log: Log = print) -> ProbeResult:
+          save_reward: Path | None = None, log: Log = print) -> ProbeResult:
     """Probe ``method`` (default: the first registered method that films) on ``tasks`` of ``suite`` (all of them
     by default); see the module docstring. ``fit``: fit the method's reward on each probe set for its amplitude
     (`harness.probe.amplitude`)."""
@@ -162,6 +163,8 @@ def probe(*, suite: str = "cw10", tasks: Sequence[str] | None = None, method: st
             result.what = f"{cfg.method} ({scorer.backbone.display_name})"
             result.tasks.append(_probe_task(task, m, scorer, views, recipe, cache, refresh, result, log,
                                             fit=fit))
+            if save_reward is not None:
+                _save_reward(result.tasks[-1], m, Path(save_reward) / task.suite / task.name, log)
         finally:
             scorer.close()
     log(f"[probe] {len(cfgs)} task(s) in {time.perf_counter() - t0:.1f} s")
@@ -175,6 +178,19 @@ def _views(task: TaskSpec, method: Any, views: Sequence[str] | None) -> list[str
     if bad:
         raise ConfigError(f"--views: unknown view {bad[0]!r} for {task.key}; its rig has: {', '.join(rig)}")
     return chosen
+
+
+def _save_reward(probed: TaskProbe, method: Any, path: Path, log: Log) -> None:
+    """Save the reward fitted on the probe set (the method's state), for a run's ``reward_from``."""
+    amp = probed.amplitude
+    if amp is None or not amp.fitted:
+        raise ConfigError(f"--save-reward: {method.name} fitted no reward on {probed.probe.task}'s probe set "
+                          f"({amp.note if amp is not None and amp.note else 'nothing to save'}); it needs the fit "
+                          "(not --no-fit)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_tree(method.state_dict(), path)
+    log(f"[probe] {probed.probe.task}: fitted reward saved to {path} (a run starts from it with "
+        f"--set reward_from={path})")
 
 
 def _probe_task(task: TaskSpec, method: Any, scorer: VideoScorer, views: Sequence[str] | None,

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from harness.probe.metrics import auroc, pair_agreement, pearson_r, spearman, view_spread
+from core.stats import auroc, pearson, spearman
+from harness.probe.metrics import pair_agreement, view_spread
 from harness.probe.sets import ProbeEpisode, ProbeSet
 from methods.base import Episode, RewardMethod, Segment
 from runtime.video import VideoScorer
@@ -150,7 +151,7 @@ def measure(probe: ProbeSet, signal: Signal) -> SignalRow:
     by = {k: _mean(np.array([s for s, e in zip(x, eps, strict=True) if e.behaviour == k])) for k in kinds}
     return SignalRow(probe.task, signal.name, signal.view, len(eps), int(success.sum()), spearman(x, progress),
                      spearman(x, returns), auroc(x, success), pair_agreement(x, progress, PAIR_GAP),
-                     pearson_r(steps_x, steps_p), _mean(x), by_behaviour=by)
+                     pearson(steps_x, steps_p), _mean(x), by_behaviour=by)
 
 
 def measure_all(probe: ProbeSet, signals: Sequence[Signal]) -> list[SignalRow]:

@@ -10,6 +10,7 @@ import torch
 
 from core.config import ConfigError
 from core.devices import select_device
+from core.stats import pearson, spearman
 from methods.base import (
     Episode,
     Filming,
@@ -20,7 +21,7 @@ from methods.base import (
     StateSignal,
     UpdateReport,
 )
-from methods.common import load_torch_state, pearson, torch_state
+from methods.common import load_torch_state, torch_state
 from methods.mvr.data import ReferenceSet, SegmentDataset
 from methods.mvr.relevance import NumpyRelevance, RelevanceModel
 from methods.mvr.reward import TabulatedReward, reward_floor
@@ -28,6 +29,8 @@ from methods.mvr.trainer import FitSettings, fit
 from methods.mvr.variants import AZIMUTHS, variant_spec
 
 SEQ_EPISODE = 1_000_000
+RECENT_EPISODES, RECENT_STRIDE = 20, 10
+"""The agent's recent states each refit is measured on: every 10th state of the last 20 training episodes."""
 """A segment's sequence id is ``episode_index * SEQ_EPISODE + start`` (D and D_ref keep it)."""
 DEFAULT_BACKBONE = "viclip-l"
 
@@ -66,6 +69,8 @@ class MVR(RewardMethod):
         """Gradient steps of f over all fits so far (early stopping starts at ``mvr.min_updates``)."""
         self._fresh: dict[str, list[float]] = {"abs_r": [], "f": [], "ret": [], "succ": []}
         self._scored: dict[str, list[float]] = {"psi": [], "ret": [], "succ": []}
+        self._recent: list[np.ndarray] = []
+        """Every `RECENT_STRIDE`-th state of the last `RECENT_EPISODES` training episodes (how far a refit moves)."""
 
     def _views(self, configured: tuple[str, ...], task: Any) -> list[str]:
         rig = task.camera_rig
@@ -120,6 +125,8 @@ class MVR(RewardMethod):
         return [self.views[int(self.rng.integers(len(self.views)))]]
 
     def on_episode(self, episode: Episode) -> None:
+        self._recent = [*self._recent, np.asarray(episode.observations[::RECENT_STRIDE], np.float32)]
+        self._recent = self._recent[-RECENT_EPISODES:]
         if self.f is None:
             return
         r = self.reward(episode.observations)
@@ -151,6 +158,8 @@ class MVR(RewardMethod):
         if len(self.dataset) < self.config.min_segments:
             metrics["skipped_too_few_segments"] = 1.0
             return UpdateReport(step, reward_changed=False, metrics=metrics)
+        recent = np.concatenate(self._recent) if self._recent else None
+        before = (self.f(recent), self.reward(recent)) if self.f is not None and recent is not None else None
         t0 = time.perf_counter()
         result = fit(self.model, self.optimizer, self.dataset, self.settings, self.rng, self.fit_updates)
         metrics["fit_s"] = time.perf_counter() - t0
@@ -162,7 +171,21 @@ class MVR(RewardMethod):
         metrics["updates"] = float(self.updates)
         if self.table is not None:
             metrics["reference_f_mean"] = float(self.table.f_ref.mean())
+        if recent is not None:
+            metrics.update(self._moved(recent, before))
         return UpdateReport(step, reward_changed=True, metrics=metrics)
+
+    def _moved(self, recent: np.ndarray, before: tuple[np.ndarray, np.ndarray] | None) -> dict[str, float]:
+        """How far this refit moved the reward on the agent's recent states: Spearman of the new f (and r_VLM) with
+        the previous ones, and the level and spread of w * r_VLM there."""
+        assert self.f is not None
+        w_r = self.config.weight * np.asarray(self.reward(recent), np.float64)
+        out = {"recent_w_r_vlm_mean": float(w_r.mean()), "recent_w_r_vlm_sd": float(w_r.std()),
+               "recent_states": float(len(recent))}
+        if before is not None:
+            out["f_rank_corr_prev"] = spearman(before[0], self.f(recent))
+            out["r_vlm_rank_corr_prev"] = spearman(before[1], w_r)
+        return out
 
     def refresh(self) -> None:
         """Export f to numpy and recompute the reference set's f values and the r_VLM table."""
@@ -210,6 +233,7 @@ class MVR(RewardMethod):
             "fitted": self.f is not None,
             "fresh": self._fresh,
             "scored": self._scored,
+            "recent": list(self._recent),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -222,5 +246,6 @@ class MVR(RewardMethod):
         self.fit_updates = int(state.get("fit_updates", 0))  # checkpoints from before min_updates existed: 0
         self._fresh = {k: list(v) for k, v in state["fresh"].items()}
         self._scored = {k: list(v) for k, v in state["scored"].items()}
+        self._recent = [np.asarray(a, np.float32) for a in state.get("recent", [])]  # (older checkpoints: none)
         if state["fitted"]:
             self.refresh()

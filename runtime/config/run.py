@@ -46,6 +46,10 @@ class RunConfig:
     """``paper``: the task's paper budget; ``smoke``: a few thousand steps; ``custom``: ``steps`` given."""
     out: str = "runs"
     """Root directory of run directories."""
+    reward_from: str = ""
+    """A fitted reward to start from and keep (``harness probe --save-reward DIR`` writes ``DIR/<suite>/<task>``):
+    the method's state is loaded before training and never updated, so its reward acts from step 0 and nothing is
+    refitted, filmed or relabeled (the oracle ladder's frozen arm). Empty: the method learns online."""
     agent: AgentConfig = field(default_factory=AgentConfig)
     """The agent."""
     env: EnvConfig = field(default_factory=EnvConfig)
@@ -105,6 +109,7 @@ class RunConfig:
             if value is not None and ("/" in value or not value):
                 raise ConfigError(f"{name} must be a non-empty name without '/', got {value!r}")
         info.check_variant(self.variant)
+        check_reward_from(self)
         check_visual_view(self)
         writable_dir("out", self.out)  # last: a run directory goes there
 
@@ -122,6 +127,14 @@ def config_class(method: str) -> type[RunConfig]:
         namespace={"__doc__": RunConfig.__doc__, "__module__": __name__, "__qualname__": f"RunConfig[{method}]"},
     )
     return cls
+
+
+def check_reward_from(cfg: RunConfig) -> None:
+    """``reward_from`` belongs to a method that has a reward to keep; else a ConfigError. (Whether the file exists is
+    checked when the run starts: a sweep may plan runs whose rewards are written later.)"""
+    if cfg.reward_from and cfg.method == "task-only":
+        raise ConfigError("reward_from: method 'task-only' has no learned reward to start from; use it with a "
+                          "VLM method (harness list methods)")
 
 
 def check_visual_view(cfg: RunConfig) -> None:

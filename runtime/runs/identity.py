@@ -19,6 +19,7 @@ IDENTITY_DEFAULTS: dict[str, Any] = {
     "agent.adam_beta1": 0.9, "agent.policy_delay": 1, "agent.normalize_obs": False,
     # the instrument's units before they were options (scores 0..1)
     "vlm.synthetic_offset": 0.0, "vlm.synthetic_span": 1.0, "vlm.synthetic_clip_angle": 0.0,
+    "reward_from": "",  # a reward learned online, as before the option
 }
 """Keys that enter a run's identity only away from these values: a new option listed here with its default (the
 behaviour without it) leaves the ids, checkpoints and directories of existing runs unchanged while it is at that

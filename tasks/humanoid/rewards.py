@@ -1,7 +1,7 @@
 """Rewards and terminations of the humanoid tasks as pure functions of named physical quantities.
 
-Every shaped term is dm_control's ``tolerance``; formulas and constants are section 0-1 of
-``shared/specs/humanoid-tasks.md`` (HumanoidBench's ``basic_locomotion_envs``). Nothing here touches
+Every shaped term is dm_control's ``tolerance``; formulas and constants are HumanoidBench's
+(``humanoid_bench/envs/basic_locomotion_envs.py`` and the task files, commit 791405f). Nothing here touches
 MuJoCo: the env reads the quantities after each step and passes them in.
 """
 

@@ -1,6 +1,7 @@
 """The ten task scenes composed in code around the H1: floor, light, sky, stairs, slides, chair, board, poles.
 
-Geometry, masses and physics options follow sections 0 and 2 of ``shared/specs/humanoid-tasks.md``.
+Geometry, masses and physics options follow HumanoidBench's task scenes and options (``carlosferrazza/humanoid-bench``
+at commit 791405f; the scenes are composed here, not copied).
 World geoms are added to the world body, so the floor is geom 0 as in HumanoidBench; the rewards
 still find it by name. Free objects are added after the robot, so ``qpos`` is robot first.
 """

@@ -1,5 +1,6 @@
-"""benchmarks/oracle_ladder.py: finding every arm's runs (the method's own runs too), success curves with 95 %
-intervals, the arm letters, and the sweep command it runs."""
+"""benchmarks/oracle_ladder.py and ladder_analysis.py: finding every arm's runs (the method's own runs too), success
+curves (IQM with 95 % bootstrap intervals), the arms, the contrasts, the refit measurements, the recorded runs, and
+the sweep command it runs."""
 
 from __future__ import annotations
 
@@ -43,7 +44,7 @@ def test_runs_of_a_method_itself_and_of_its_variants_are_both_found(ladder, tmp_
     table, rows = ladder.curves(str(tmp_path))
     a = [r for r in rows if r["arm"] == "A"]
     assert [r["step"] for r in a] == [10_000, 20_000] and [r["seeds"] for r in a] == [2, 2]
-    assert a[0]["success_mean"] == 0.5 and a[0]["success_ci95"] == pytest.approx(12.706 * math.sqrt(0.5) / math.sqrt(2))
+    assert a[0]["success_iqm"] == 0.5 and a[0]["success_low"] <= 0.5 <= a[0]["success_high"]
     assert {r["arm"] for r in rows} == {"A", "B", "C", "E"}
     assert "| window-close | A | task-only/- | 2 |" in table
 
@@ -52,14 +53,102 @@ def test_arm_letters_and_intervals(ladder):
     assert [ladder.arm_name(m, v) for m, v in (("task-only", "-"), ("task-only", "sparse"), ("oracle", "sparse"),
                                                ("mvr", "sparse"), ("mvr", "sparse+w=1"), ("mvr", "sparse+vlm=null"),
                                                ("mvr", "-"))] == ["A", "B", "C", "D", "D", "E", "F"]
-    assert ladder.mean_ci([0.2]) == (0.2, 0.0)
-    m, h = ladder.mean_ci([0.0, 0.2, 0.4])
-    assert m == pytest.approx(0.2) and h == pytest.approx(4.303 * 0.2 / math.sqrt(3))
+    one = ladder.iqm_ci([0.2])
+    assert (one.point, one.low, one.high) == (0.2, 0.2, 0.2) and math.isnan(ladder.iqm_ci([]).point)
+    i = ladder.iqm_ci([0.0, 0.2, 0.4, 0.2, 1.0])  # IQM: the mean of the middle three
+    assert i.point == pytest.approx(0.8 / 3) and i.low <= i.point <= i.high
 
 
 def test_the_sweep_runs_the_ladder_grid_with_the_reduced_settings_and_the_filters(ladder):
-    argv = ladder.sweep_argv(100_000, 2, "/tmp/x", {"env.n_envs": "4"}, ["--tasks", "window-close"])
+    argv = ladder.sweep_argv("oracle-ladder", 100_000, 2, "/tmp/x", {"env.n_envs": "4"}, ["--tasks", "window-close"])
     assert argv[:9] == ["sweep", "--grid", "oracle-ladder", "--steps", "100000", "--workers", "2", "--out", "/tmp/x"]
     assert argv[9:] == ["--tasks", "window-close", "--set", "env.n_envs=4"]
     assert ladder.PAPER_AGENT["agent.net_arch"] == "256,256,256" and ladder.PAPER_AGENT["env.n_envs"] == "8"
     assert ladder.PAPER_AGENT["agent.gradient_steps"] == "16"
+    # the code-calibration ladder lets MVR's 10^4 minimum updates act: no 10-epoch cap (D-paper sets its own)
+    assert "mvr.max_epochs" not in ladder.CODE_REDUCED and "mvr.max_epochs" not in ladder.PAPER_AGENT
+    assert ladder.REDUCED["mvr.max_epochs"] == "10"
+
+
+@pytest.fixture(scope="module")
+def analysis() -> Any:
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import ladder_analysis
+
+        yield ladder_analysis
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+
+
+def test_the_code_ladders_arms_come_from_method_and_column(analysis):
+    cases = {("task-only", "-"): "A", ("task-only", "sparse"): "B", ("oracle", "sparse"): "C w=0.1",
+             ("oracle", "sparse+w=1"): "C w=1", ("mvr", "sparse"): "D", ("mvr", "-"): "F",
+             ("mvr", "sparse+vlm.synthetic_bias=az000=0.012"): "D-biased",
+             ("mvr", "sparse+mvr.score_scale=1"): "D-paper", ("mvr", "sparse+vlm=null"): "E",
+             ("mvr", "sparse+reward_from=frozen-rewards-cw10-window-close"): "frozen"}
+    assert {k: analysis.arm(*k) for k in cases} == cases
+
+
+def test_the_grid_expands_to_the_issues_arms_and_seeds():
+    from collections import Counter
+
+    from experiments.grids import GRIDS
+    from harness.sweep.expand import expand
+    from harness.sweep.spec import SweepSpec
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        from ladder_analysis import arm
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    grid = GRIDS["oracle-ladder-code"]
+    sets = tuple(dict(b.sets) for b in grid.blocks)
+    runs = expand(SweepSpec(blocks=grid.blocks, names=(grid.name,), block_sets=sets))
+    count = Counter((r.cfg.task, arm(r.cfg.method, "+".join(x for x in (r.cfg.variant, r.cfg.label) if x) or "-"))
+                    for r in runs)
+    wc = {a: count[("window-close", a)] for a in ("A", "B", "C w=0.1", "C w=1", "D", "D-biased", "D-paper", "frozen",
+                                                 "E", "F")}
+    assert wc == {"A": 5, "B": 10, "C w=0.1": 5, "C w=1": 5, "D": 10, "D-biased": 5, "D-paper": 5, "frozen": 10,
+                  "E": 5, "F": 5}
+    hps = {a: n for (t, a), n in count.items() if t == "handle-press-side"}
+    assert hps == {"A": 3, "B": 3, "C w=1": 3, "D": 3, "frozen": 3, "E": 3}
+    d = next(r.cfg for r in runs if r.cfg.method == "mvr" and r.cfg.label is None and r.cfg.variant == "sparse")
+    assert (d.vlm.backbone, d.vlm.synthetic_bias, d.vlm.synthetic_noise) == ("synthetic", "", 0.0)
+    assert d.mvr.temperature == 0.1
+    paper = next(r.cfg for r in runs if r.cfg.label == "mvr.score_scale=1")
+    assert (paper.mvr.temperature, paper.mvr.score_scale, paper.mvr.max_epochs, paper.vlm.synthetic_span,
+            paper.vlm.synthetic_bias) == (1.0, 1.0, 10, 1.0, "az000=0.3")
+    frozen = next(r.cfg for r in runs if r.cfg.reward_from)
+    assert frozen.reward_from == "frozen-rewards/cw10/window-close" and frozen.vlm.synthetic_bias == ""
+
+
+def test_contrasts_arms_and_refits_from_runs_and_records(analysis, tmp_path):
+    def run(rel: str, successes: list[float], updates: str = "", evals_extra: str = "") -> None:
+        d = tmp_path / "cw10" / "window-close" / rel
+        d.mkdir(parents=True)
+        rows = [f"{10_000 * (i + 1)},{s}{evals_extra}" for i, s in enumerate(successes)]
+        head = "step,success_rate" + (",progress_mean,f_mean,corr_f_progress" if evals_extra else "")
+        (d / "eval.csv").write_text(head + "\n" + "\n".join(rows) + "\n")
+        (d / "summary.json").write_text("{}")
+        if updates:
+            (d / "updates.csv").write_text(updates)
+
+    upd = ("step,fit_s,f_rank_corr_prev,r_vlm_rank_corr_prev,recent_w_r_vlm_mean,recent_w_r_vlm_sd\n"
+           "10000,1.0,,,-0.2,0.1\n20000,1.0,0.5,0.7,-0.1,0.05\n")
+    for seed, s in enumerate([0.2, 0.4]):
+        run(f"mvr/sparse/seed{seed}", [0.0, s], upd, ",0.5,0.1,0.8")
+    records = tmp_path / "long_table.csv"
+    records.write_text("task,method,variant,seed,step,success_rate\n"
+                       "window-close,task-only,sparse,0,10000,0.0\nwindow-close,task-only,sparse,0,20000,0.2\n"
+                       "window-close,task-only,sparse,1,10000,0.0\nwindow-close,task-only,sparse,1,20000,0.0\n"
+                       "window-close,mvr,sparse,0,10000,0.9\n")
+    runs = analysis.merge(analysis.runs_from_dirs(tmp_path), analysis.runs_from_records(records))
+    assert sorted((r.arm, r.seed, r.source.startswith("record")) for r in runs) == [
+        ("B", 0, True), ("B", 1, True), ("D", 0, False), ("D", 1, False)]  # the record's D is not an A/B/C arm
+    contrasts = analysis.contrast_table(runs)
+    # D over all evals: 0.1 and 0.2 (mean 0.15); B: 0.1 and 0.0 (mean 0.05): D - B = 0.10
+    assert "| window-close | D - B | does D beat B now? | 2 vs 2 | 0.100 [" in contrasts
+    assert "| window-close | D | 2 | 0.150 [" in analysis.arm_table(runs)
+    refits = analysis.refit_table(runs)
+    assert "| window-close | D | 2 | 4 | 0.500 | 0.700 | -0.150 | 0.075 | 0.800 / 0.800 | 0.500 / 0.500 |" in refits

@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 
 import tasks
+from core.stats import auroc, pearson, ranks, spearman
 from harness.cli import main
 from harness.probe import policies
-from harness.probe.metrics import auroc, pair_agreement, pearson_r, ranks, spearman, view_spread
+from harness.probe.metrics import pair_agreement, view_spread
 from harness.probe.run import probe
 from harness.probe.scoring import ALL_VIEWS, STATES, episode_record, step_series
 from harness.probe.sets import (
@@ -56,7 +57,7 @@ def test_ranks_and_spearman_by_hand():
     assert spearman([0.1, 0.2, 0.3, 0.4], [5.0, 7.0, 6.0, 9.0]) == pytest.approx(0.8)
     assert spearman([1, math.nan, 3, 4, 5], [1, 2, 3, 4, 6]) == pytest.approx(1.0)  # the nan pair is dropped
     assert math.isnan(spearman([1, 2], [1, 2])) and math.isnan(spearman([1, 1, 1], [1, 2, 3]))
-    assert pearson_r([1, 2, 3], [2, 4, 7]) == pytest.approx(np.corrcoef([1, 2, 3], [2, 4, 7])[0, 1])
+    assert pearson([1, 2, 3], [2, 4, 7]) == pytest.approx(np.corrcoef([1, 2, 3], [2, 4, 7])[0, 1])
 
 
 def test_auroc_by_hand():

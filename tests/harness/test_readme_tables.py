@@ -1,6 +1,6 @@
 """The README documents what is registered: every method in its methods table, every variant in its variants
-table, every key a grid spec accepts in the sweep section (whose example spec loads), so a registration or a spec
-key without docs fails here."""
+table, every suite (with its tasks), backbone and agent in theirs, every key a grid spec accepts in the sweep section
+(whose example spec loads), so a registration or a spec key without docs fails here."""
 
 from __future__ import annotations
 
@@ -57,3 +57,26 @@ def test_the_readmes_example_spec_loads(tmp_path, monkeypatch):
         (tmp_path / config.group(1)).write_text("[eval]\nepisodes = 5\n")
     names, blocks, *_ = load_spec(spec)
     assert blocks or names
+
+
+def test_every_registered_suite_and_its_tasks_are_in_the_suites_table():
+    import tasks
+
+    rows = table("| suite | tasks | metric |")
+    assert sorted(r[0] for r in rows) == sorted(e.name for e in tasks.SUITES.entries())
+    for suite, names, metric in rows:
+        specs = tasks.suite_tasks(suite)
+        assert [n.strip() for n in names.split(",")] == [t.name for t in specs], suite
+        assert {t.metric for t in specs} == {metric}, suite
+
+
+def test_every_registered_backbone_and_agent_is_in_its_table():
+    from runtime.agent_kinds import AGENTS
+    from vlm.backbones import BACKBONES
+
+    assert sorted(r[0] for r in table("| backbone | what it is |")) == sorted(e.name for e in BACKBONES.entries())
+    header = "| agent | what it builds (SBX 0.28) | settings that differ from the paper's TQC |"
+    documented = [r[0] for r in table(header)]
+    # ppo is no agent.name: only a method variant's AgentSpec builds it (RoboCLIP original), documented there
+    assert sorted(documented) == sorted(e.name for e in AGENTS.entries() if e.name != "ppo")
+    assert "PPO" in README.read_text().split("## Methods")[1]

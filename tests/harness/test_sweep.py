@@ -111,7 +111,7 @@ def test_named_grids_share_runs_and_the_paper_grid_is_their_union():
     assert len(shared) == 4 * 3 and all(r.cfg.mvr.weight == 0.1 and r.cfg.variant is None and r.cfg.label is None
                                         for r in shared)
     # the harness's own checks are no paper study
-    assert grid_names("paper") == tuple(g for g in GRIDS if g not in ("oracle", "oracle-ladder"))
+    assert grid_names("paper") == tuple(g for g in GRIDS if g not in ("oracle", "oracle-ladder", "oracle-ladder-code"))
     with pytest.raises(SweepError, match="unknown grid 'mian'; named grids: main, components"):
         grid_names("mian")
 

@@ -22,7 +22,7 @@ TINY = ViCLIPConfig(image_size=32, patch_size=8, vision_width=32, vision_layers=
 
 
 def expected_keys(cfg: ViCLIPConfig) -> set[str]:
-    """The official key set, written from the architecture facts (methods.md §2), not from our module tree."""
+    """The official key set, written from ViCLIP's released architecture (InternVideo), not from our module tree."""
     block = ["attn.in_proj_weight", "attn.in_proj_bias", "attn.out_proj.weight", "attn.out_proj.bias",
              "ln_1.weight", "ln_1.bias", "mlp.c_fc.weight", "mlp.c_fc.bias", "mlp.c_proj.weight", "mlp.c_proj.bias",
              "ln_2.weight", "ln_2.bias"]

@@ -1,4 +1,4 @@
-"""reports.stats: ranks with ties, normalisation, IQM / mean / optimality gap, bootstrap intervals, profiles."""
+"""core.stats: correlations, ranks with ties, IQM / mean / optimality gap, bootstrap intervals, profiles."""
 
 from __future__ import annotations
 
@@ -7,8 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from reports.load import TaskInfo, normalised
-from reports.stats import (
+from core.stats import (
     aggregate_intervals,
     aggregate_mean,
     average_ranks,
@@ -20,6 +19,7 @@ from reports.stats import (
     rank_rows,
     stratified_bootstrap_ci,
 )
+from reports.load import TaskInfo, normalised
 
 ROW = [0.2, 0.2, 0.4, 0.1, 0.0]
 
@@ -126,3 +126,46 @@ def test_performance_profile_by_hand() -> None:
     p, lo, hi = performance_profile_ci(per_task, [0.0, 0.5], reps=300, seed=3)
     assert p.tolist() == [1.0, 0.5]
     assert lo[0] == hi[0] == 1.0 and lo[1] <= 0.5 <= hi[1]
+
+
+def test_each_statistic_has_one_implementation():
+    """Reports, the probe, analyze, MVR's diagnostics and the benchmarks share `core.stats`: no module defines its
+    own correlation, AUROC, IQM or t-interval, nor calls numpy's or scipy's correlations itself."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    own = re.compile(r"^\s*def (pearson\w*|spearman\w*|auroc|ranks|iqm|mean_ci|t_interval)\b|corrcoef|spearmanr|"
+                     r"scipy\.stats|T95\b", re.M)
+    found = []
+    for folder in ("core", "tasks", "experiments", "vlm", "methods", "runtime", "harness", "reports", "benchmarks"):
+        for path in sorted((root / folder).rglob("*.py")):
+            if path == root / "core" / "stats.py":
+                continue
+            found += [f"{path.relative_to(root)}: {m.group(0).strip()}" for m in own.finditer(path.read_text())]
+    assert not found, found
+
+
+def test_correlations_ignore_non_finite_pairs_and_say_undefined():
+    import math
+
+    from core.stats import auroc, pearson, ranks, spearman
+
+    assert pearson([1, 2, 3, float("nan")], [2, 4, 7, 1]) == pytest.approx(np.corrcoef([1, 2, 3], [2, 4, 7])[0, 1])
+    assert math.isnan(pearson([1, 2], [3, 4])) and math.isnan(pearson([1, 1, 1], [1, 2, 3]))
+    assert list(ranks([3.0, 1.0, 3.0, 2.0])) == [3.5, 1.0, 3.5, 2.0]
+    assert spearman([1, 2, 3, 4], [10, 20, 30, 1000]) == pytest.approx(1.0)
+    assert auroc([0.9, 0.8, 0.1, 0.8], [1, 1, 0, 0]) == pytest.approx((1 + 1 + 1 + 0.5) / 4)
+    assert math.isnan(auroc([0.1, 0.2], [0, 0]))
+
+
+def test_difference_interval_covers_the_difference_and_is_seeded():
+    from core.stats import difference_interval
+
+    a, b = [0.2, 0.3, 0.25, 0.35, 0.3], [0.0, 0.05, 0.0, 0.1, 0.05]
+    d = difference_interval(a, b)
+    assert d.point == pytest.approx(0.28 - 0.04) and d.low < d.point < d.high and d.low > 0
+    assert difference_interval(a, b) == d  # the same seed, the same interval
+    same = difference_interval([0.1, 0.1, 0.1], [0.1, 0.1])
+    assert (same.point, same.low, same.high) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+    assert math.isnan(difference_interval([], b).point)

@@ -1,4 +1,9 @@
-"""Statistics for reports: per-task ranks, IQM / mean / optimality gap with stratified-bootstrap intervals, profiles.
+"""The project's one statistics module: correlations and AUROC (probe, analyze, MVR's diagnostics, benchmarks) and
+the report's per-task ranks, IQM / mean / optimality gap with stratified-bootstrap intervals and profiles.
+
+Correlations take plain sequences, ignore non-finite entries pairwise, and return nan where the quantity is undefined
+(fewer than 3 pairs, a constant series, one class empty), so a table cell says "undefined" rather than a made-up
+number.
 
 Aggregates follow rliable (Agarwal et al., 2021, "Deep RL at the Edge of the Statistical Precipice"):
 scores are normalised per task, one array of run scores per task ("per_task"), the IQM is the 25 %
@@ -9,6 +14,7 @@ with replacement within each task) with the percentile method.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -231,3 +237,65 @@ def performance_profile_ci(
     lo = np.percentile(boot, 50.0 * (1.0 - ci), axis=0)
     hi = np.percentile(boot, 50.0 * (1.0 + ci), axis=0)
     return point, lo, hi
+
+
+# --- correlations ---------------------------------------------------------------------------------------------
+def finite_pairs(x: Sequence[float] | np.ndarray, y: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs of ``x`` and ``y`` (same shape) where both are finite, as float64 arrays."""
+    a, b = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    if a.shape != b.shape:
+        raise ValueError(f"paired series differ in shape: {a.shape} and {b.shape}")
+    keep = np.isfinite(a) & np.isfinite(b)
+    return a[keep], b[keep]
+
+
+def ranks(x: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Ranks 1..n with ties given their average rank (Spearman's convention)."""
+    x = np.asarray(x, np.float64)
+    order = np.argsort(x, kind="mergesort")
+    r = np.empty(len(x), np.float64)
+    r[order] = np.arange(1, len(x) + 1)
+    _, inverse, counts = np.unique(x, return_inverse=True, return_counts=True)
+    sums = np.bincount(inverse, weights=r)
+    return np.asarray((sums / counts)[inverse], np.float64)
+
+
+def pearson(x: Sequence[float] | np.ndarray, y: Sequence[float] | np.ndarray) -> float:
+    """Pearson's r over the finite pairs (nan: fewer than 3 pairs or a constant series)."""
+    a, b = finite_pairs(x, y)
+    if len(a) < 3 or a.std() == 0 or b.std() == 0:
+        return math.nan
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def spearman(x: Sequence[float] | np.ndarray, y: Sequence[float] | np.ndarray) -> float:
+    """Spearman's rank correlation (Pearson's r of average ranks) over the finite pairs."""
+    a, b = finite_pairs(x, y)
+    if len(a) < 3:
+        return math.nan
+    return pearson(ranks(a), ranks(b))
+
+
+def auroc(scores: Sequence[float] | np.ndarray, labels: Sequence[bool | float] | np.ndarray) -> float:
+    """P(score of a positive > score of a negative), ties counted 1/2 (Mann-Whitney U / (n+ n-)); nan when
+    either class is empty."""
+    s, y = finite_pairs(scores, np.asarray(labels, np.float64))
+    pos, neg = s[y > 0], s[y <= 0]
+    if not len(pos) or not len(neg):
+        return math.nan
+    r = ranks(np.concatenate([pos, neg]))
+    u = r[: len(pos)].sum() - len(pos) * (len(pos) + 1) / 2
+    return float(u / (len(pos) * len(neg)))
+
+
+def difference_interval(a: Sequence[float], b: Sequence[float], reps: int = 2000, ci: float = 0.95,
+                        seed: int = 0) -> Interval:
+    """mean(a) - mean(b) with a bootstrap percentile interval, each sample resampled within itself (two strata):
+    an arm against its control over seeds, e.g. MVR-Sparse's success minus TQC-Sparse's."""
+    x, y = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    x, y = x[np.isfinite(x)], y[np.isfinite(y)]
+    if not len(x) or not len(y):
+        return Interval(math.nan, math.nan, math.nan)
+    sx, sy = bootstrap_samples([x, y], reps, seed)
+    lo, hi = _percentile_interval(sx.mean(axis=1) - sy.mean(axis=1), ci)
+    return Interval(float(x.mean() - y.mean()), lo, hi)
