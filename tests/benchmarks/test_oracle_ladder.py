@@ -14,15 +14,20 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture(scope="module")
-def ladder() -> Any:
+def _benchmark(name: str) -> Any:
+    """A benchmark script as a module (benchmarks/ is no package: its scripts import each other as siblings)."""
+    import importlib
+
     sys.path.insert(0, str(ROOT / "benchmarks"))
     try:
-        import oracle_ladder
-
-        yield oracle_ladder
+        return importlib.import_module(name)
     finally:
         sys.path.remove(str(ROOT / "benchmarks"))
+
+
+@pytest.fixture(scope="module")
+def ladder() -> Any:
+    return _benchmark("oracle_ladder")
 
 
 def _run(root: Path, rel: str, successes: list[float]) -> None:
@@ -72,13 +77,7 @@ def test_the_sweep_runs_the_ladder_grid_with_the_reduced_settings_and_the_filter
 
 @pytest.fixture(scope="module")
 def analysis() -> Any:
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    try:
-        import ladder_analysis
-
-        yield ladder_analysis
-    finally:
-        sys.path.remove(str(ROOT / "benchmarks"))
+    return _benchmark("ladder_analysis")
 
 
 def test_the_code_ladders_arms_come_from_method_and_column(analysis):
@@ -97,11 +96,7 @@ def test_the_grid_expands_to_the_issues_arms_and_seeds():
     from harness.sweep.expand import expand
     from harness.sweep.spec import SweepSpec
 
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    try:
-        from ladder_analysis import arm
-    finally:
-        sys.path.remove(str(ROOT / "benchmarks"))
+    arm = _benchmark("ladder_analysis").arm
     grid = GRIDS["oracle-ladder-code"]
     sets = tuple(dict(b.sets) for b in grid.blocks)
     runs = expand(SweepSpec(blocks=grid.blocks, names=(grid.name,), block_sets=sets))
