@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from core.stats import pearson
 from methods.base import Episode, Filming, RewardMethod, RewardShape, Segment, UpdateReport
 from methods.common import (
     NumpyMLP,
@@ -40,7 +41,6 @@ from methods.common import (
     StateModel,
     fit_regression,
     load_torch_state,
-    pearson,
     single_view,
     torch_state,
 )

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from core.stats import pearson
 from methods.base import Episode, Filming, RewardMethod, RewardShape, Segment, TextEncoder, UpdateReport
 from methods.common import (
     NumpyMLP,
@@ -25,7 +26,6 @@ from methods.common import (
     StateModel,
     fit_regression,
     load_torch_state,
-    pearson,
     single_view,
     split_prompts,
     torch_state,
