@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.run_format import read_table
 from core.stats import Interval, difference_interval, stratified_bootstrap_ci
 
 ARMS = ("A", "B", "C w=0.1", "C w=1", "D", "D-biased", "D-paper", "frozen", "E", "F")
@@ -70,13 +71,6 @@ class Run:
         return self.success[max(self.success)] if self.success else math.nan
 
 
-def _rows(path: Path) -> list[dict[str, float]]:
-    if not path.is_file():
-        return []
-    with path.open() as fh:
-        return [{k: float(v) if v not in ("", None) else math.nan for k, v in r.items()} for r in csv.DictReader(fh)]
-
-
 def runs_from_dirs(out: Path) -> list[Run]:
     """Every finished run under ``out`` (``cw10/<task>/<method>/[<column>/]seed<k>/summary.json``)."""
     found = []
@@ -84,10 +78,10 @@ def runs_from_dirs(out: Path) -> list[Run]:
         run = summary.parent
         parts = run.relative_to(Path(out) / "cw10").parts
         task, method, column = parts[0], parts[1], "/".join(parts[2:-1]) or "-"
-        evals = _rows(run / "eval.csv")
+        evals = read_table(run / "eval.csv")  # (empty cells are absent: read with .get)
         found.append(Run(task, arm(method, column), int(parts[-1].removeprefix("seed")),
                          {int(e["step"]): e["success_rate"] for e in evals}, str(run),
-                         [u for u in _rows(run / "updates.csv") if math.isfinite(u.get("fit_s", math.nan))], evals))
+                         [u for u in read_table(run / "updates.csv") if "fit_s" in u], evals))
     return found
 
 

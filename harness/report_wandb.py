@@ -14,8 +14,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from runtime.wandb_log import WANDB_PIP
+
 WANDB_MODES = ("offline", "online")
-WANDB_PIP = "pip install 'mvr-harness[wandb]'"
 
 
 class ReportWandbError(ValueError):
