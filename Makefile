@@ -1,4 +1,4 @@
-# mvr-harness: `make demo` trains a short real run; `make test` runs the test suite.
+# mvr-harness: `make demo` trains a short real run; `make test` runs ruff, mypy and the test suite.
 # Both create .venv when missing and install everything first (pip, and OSMesa on CPU-only Debian).
 # Everything a clone needs to run and test ships in it (HumanoidBench's ankle mesh is package data of core/).
 
@@ -24,7 +24,7 @@ EXTRAS := $(EXTRAS_$(ACCEL))
 PYTEST_ARGS ?=
 export XLA_FLAGS ?= --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1
 
-.PHONY: install demo test lint doctor clean-demo
+.PHONY: install demo test lint typecheck doctor clean-demo
 
 install: $(STAMP)
 
@@ -52,10 +52,16 @@ demo: install
 
 test: install
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 lint: install
 	$(VENV)/bin/ruff check .
+
+# mypy over the packages ([tool.mypy] in pyproject.toml); part of `make test`. About 1-2 min from a clean clone on
+# CI's 2 cores, seconds once .mypy_cache/ holds the last run.
+typecheck: install
+	$(VENV)/bin/mypy
 
 # What a run here would use (JAX/torch devices, GL, weights, assets, versions) and what is missing.
 doctor: install

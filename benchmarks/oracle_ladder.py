@@ -27,19 +27,24 @@ import argparse
 import csv
 import os
 import shlex
+import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from ladder_analysis import iqm_ci
-from oracle_study import REDUCED, diagnostics, read_rows, report_argv, run_dirs
+
+from experiments import GRIDS as EXPERIMENT_GRIDS
+from experiments import Block
+from experiments.study_settings import CODE_REDUCED, REDUCED, report_argv
+from reports.ladder import iqm_ci
+from reports.load import RunRecord
+from reports.study_runs import column, diagnostics, study_runs
 
 GRIDS = ("oracle-ladder-code", "oracle-ladder")
 """The ladder at MVR's code calibration (issue 32, the default) and the first ladder (issue 25, as recorded)."""
-CODE_REDUCED = {k: v for k, v in REDUCED.items() if k != "mvr.max_epochs"}
-"""The code-calibration ladder's settings: the first ladder's, but f's fits not capped at 10 epochs, so MVR's
-minimum of 10^4 updates (its code's) acts; the D-paper arm sets the cap itself, as the first ladder ran."""
 FIT_FROZEN_KEYS = ("mvr.",)
 """The settings the frozen arm's probe fit shares with the runs (f's size, batch, pairs): the ``mvr.*`` ones."""
 PAPER_AGENT = {
@@ -68,6 +73,31 @@ def arm_name(method: str, variant: str) -> str:
     return "?"
 
 
+ARM_CHOICES = ("A", "B", "C", "D", "D-biased", "D-paper", "frozen", "E", "F")
+"""The code grid's arms as ``--arms`` names them (C: both weights)."""
+
+
+def block_arm(block: Block) -> str:
+    """The arm of one of the code grid's blocks (`reports.ladder.arm` on the column its runs are filed under)."""
+    from reports.ladder import arm
+
+    method = block.methods[0]
+    if method == "oracle":
+        return "C"
+    column = (block.variants[0] or "-") + "".join(f"+{k}={v[0]}" for k, v in block.axes)
+    return arm(method, column)
+
+
+def only_arms(grid: str, arms: list[str]) -> None:
+    """Narrow the named grid, for this process's sweep, to the blocks of ``arms`` (their run ids and folders are
+    the full grid's: the blocks are the same objects)."""
+    unknown = sorted(set(arms) - set(ARM_CHOICES))
+    if unknown:
+        raise SystemExit(f"--arms: unknown arm(s) {', '.join(unknown)}; valid: {', '.join(ARM_CHOICES)}")
+    full = EXPERIMENT_GRIDS[grid]
+    EXPERIMENT_GRIDS[grid] = replace(full, blocks=tuple(b for b in full.blocks if block_arm(b) in arms))
+
+
 def sweep_argv(grid: str, steps: int, workers: int, out: str, sets: dict[str, str], filters: list[str]) -> list[str]:
     argv = ["sweep", "--grid", grid, "--steps", str(steps), "--workers", str(workers), "--out", out, *filters]
     for key, value in sets.items():
@@ -90,22 +120,47 @@ def fit_frozen(out: str, tasks: list[str], sets: dict[str, str]) -> None:
               save_reward=Path(out) / FROZEN_REWARDS, workers=1)
 
 
-def write_analysis(out: Path, report_dir: Path, records: Path | None) -> str:
-    """arms.md, contrasts.md and refits.md (`ladder_analysis`) from the runs under ``out`` and the records."""
-    from ladder_analysis import arm_table, contrast_table, merge, refit_table, runs_from_dirs, runs_from_records
+def ladder_runs(out: Path, report_dir: Path, records: Path | None) -> list[Any]:
+    """The code ladder's runs: those under ``out``, then the ladder's own records in ``report_dir`` (runs whose
+    directories are gone), then the first ladder's recorded runs of the arms it shares (``records``)."""
+    from reports.ladder import merge, runs_from_dirs, runs_from_ladder_records, runs_from_records
 
-    runs = merge(runs_from_dirs(out), runs_from_records(records) if records and records.is_file() else [])
-    parts = {"arms.md": arm_table(runs), "contrasts.md": contrast_table(runs), "refits.md": refit_table(runs)}
+    first = runs_from_records(records) if records and records.is_file() else []
+    return merge(runs_from_dirs(out), runs_from_ladder_records(report_dir), first)
+
+
+def write_analysis(runs: list[Any], report_dir: Path) -> str:
+    """arms.md, contrasts.md, refits.md and curves.* (`reports.ladder`) from the ladder's runs, and its records
+    (``ladder_runs.csv``, ``ladder_refits.csv``) so a later report can regenerate without the run directories."""
+    from reports.ladder import arm_table, contrast_table, curve_rows, curve_table, refit_table, write_ladder_records
+
+    rows = curve_rows(runs)
+    parts = {"arms.md": arm_table(runs), "contrasts.md": contrast_table(runs), "refits.md": refit_table(runs),
+             "curves.md": curve_table(rows)}
     for name, text in parts.items():
         (report_dir / name).write_text(text)
+    write_curves(rows, report_dir)
+    write_ladder_records(runs, report_dir)
     return "\n".join(parts.values())
 
 
-def groups(out: str) -> dict[tuple[str, str, str], list[Path]]:
-    """(task, arm letter, method/variant) -> its seed directories with an eval.csv."""
-    g: dict[tuple[str, str, str], list[Path]] = {}
-    for task, method, variant, run in run_dirs(out, "eval.csv"):
-        g.setdefault((task, arm_name(method, variant), f"{method}/{variant}"), []).append(run)
+def write_curves(rows: list[dict[str, Any]], report_dir: Path) -> None:
+    """curves.csv and curves.png from curve rows (task, arm, step, seeds, IQM and its interval)."""
+    keys = ["task", "arm", "run", "step", "seeds", "success_iqm", "success_low", "success_high"]
+    with (report_dir / "curves.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore", restval="")
+        w.writeheader()
+        w.writerows(rows)
+    if rows:
+        plot_curves(rows, report_dir / "curves.png")
+
+
+def groups(out: str) -> dict[tuple[str, str, str], list[RunRecord]]:
+    """(task, arm letter, method/column) -> its runs (`reports.study_runs`), those with an evaluation."""
+    g: dict[tuple[str, str, str], list[RunRecord]] = {}
+    for run in study_runs(out):
+        if run.evals:
+            g.setdefault((run.task, arm_name(run.method, column(run)), f"{run.method}/{column(run)}"), []).append(run)
     return g
 
 
@@ -116,16 +171,15 @@ def curves(out: str) -> tuple[str, list[dict[str, object]]]:
     lines = ["| task | arm | method/variant | seeds | success at each evaluation (IQM [95 % CI]) | over all evals |",
              "|---|---|---|---|---|---|"]
     for (task, arm, mv), runs in sorted(groups(out).items()):
-        evals = [read_rows(r / "eval.csv") for r in runs]
-        steps = sorted({int(e["step"]) for ev in evals for e in ev})
+        steps = sorted({e.step for r in runs for e in r.evals})
         cells = []
         for s in steps:
-            vals = [e["success_rate"] for ev in evals for e in ev if int(e["step"]) == s]
+            vals = [e.success_rate for r in runs for e in r.evals if e.step == s]
             i = iqm_ci(vals)
             rows.append({"task": task, "arm": arm, "run": mv, "step": s, "seeds": len(vals), "success_iqm": i.point,
                          "success_low": i.low, "success_high": i.high})
             cells.append(f"{i.point:.2f} [{i.low:.2f}, {i.high:.2f}]")
-        o = iqm_ci([float(np.mean([e["success_rate"] for e in ev])) for ev in evals if ev])
+        o = iqm_ci([float(np.mean([e.success_rate for e in r.evals])) for r in runs])
         lines.append(f"| {task} | {arm} | {mv} | {len(runs)} | {' '.join(cells)} | "
                      f"{o.point:.3f} [{o.low:.3f}, {o.high:.3f}] |")
     return "\n".join(lines) + "\n", rows
@@ -141,12 +195,12 @@ def plot_curves(rows: list[dict[str, object]], path: Path) -> None:
     tasks = sorted({str(r["task"]) for r in rows})
     fig, axes = plt.subplots(1, max(1, len(tasks)), figsize=(6 * max(1, len(tasks)), 4), squeeze=False)
     for ax, task in zip(axes[0], tasks, strict=False):
-        for run in sorted({str(r["run"]) for r in rows if r["task"] == task}):
-            rr = [r for r in rows if r["task"] == task and r["run"] == run]
+        for arm, run in sorted({(str(r["arm"]), str(r.get("run", ""))) for r in rows if r["task"] == task}):
+            rr = [r for r in rows if r["task"] == task and (r["arm"], r.get("run", "")) == (arm, run)]
             x = np.array([r["step"] for r in rr], float)
             m = np.array([r["success_iqm"] for r in rr], float)
             lo, hi = (np.array([r[k] for r in rr], float) for k in ("success_low", "success_high"))
-            (line,) = ax.plot(x, m, label=f"{rr[0]['arm']} {run}")
+            (line,) = ax.plot(x, m, label=f"{rr[0]['arm']} {run}".strip())
             ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.15)
         ax.set(title=task, xlabel="env steps", ylabel="success rate", ylim=(-0.05, 1.05))
         ax.legend(fontsize=7)
@@ -221,7 +275,9 @@ def main() -> int:
     p.add_argument("--report-dir", default=None, help="report folder (default reports/examples/GRID[-gpu])")
     p.add_argument("--tasks", default=None, help="run only these ladder tasks (comma list)")
     p.add_argument("--methods", default=None, help="run only these methods (task-only, oracle, mvr)")
-    p.add_argument("--seeds", default=None, help="run only these seeds (e.g. 0-2)")
+    p.add_argument("--seeds", default=None, help="run only these seeds (e.g. 0-2); replaces every arm's seeds")
+    p.add_argument("--arms", default=None, help="run only these arms of the code grid (comma list of "
+                   f"{', '.join(ARM_CHOICES)}): the grid's blocks of those arms, with their own seeds")
     p.add_argument("--experts", action="store_true", help="rung 0 only: the scripted experts and the oracle")
     p.add_argument("--expert-episodes", type=int, default=10)
     p.add_argument("--measure", action="store_true",
@@ -241,14 +297,10 @@ def main() -> int:
         (Path(a.report_dir) / "experts.md").write_text(text)
         print(text)
         return 0
-    if a.measure:
-        from oracle_ladder_measure import measure
-
-        text = measure(a.out, [t for t in LADDER_TASKS if not a.tasks or t in a.tasks.split(",")])
-        Path(a.report_dir).mkdir(parents=True, exist_ok=True)
-        (Path(a.report_dir) / "measurements.md").write_text(text)
-        print(text)
-        return 0
+    if a.measure:  # its own script: measurements load every trained agent
+        tasks = ",".join(t for t in LADDER_TASKS if not a.tasks or t in a.tasks.split(","))
+        return subprocess.call([sys.executable, str(ROOT / "benchmarks" / "oracle_ladder_measure.py"), "--out", a.out,
+                                "--report-dir", a.report_dir, "--tasks", tasks])
     filters: list[str] = []
     for flag, value in (("--tasks", a.tasks), ("--methods", a.methods), ("--seeds", a.seeds)):
         if value:
@@ -266,6 +318,8 @@ def main() -> int:
         return 0
     from harness.cli import main as harness
 
+    if a.arms:
+        only_arms(a.grid, a.arms.split(","))
     t0 = time.time()
     if code and a.fit_frozen:
         fit_frozen(a.out, [t for t in LADDER_TASKS if not a.tasks or t in a.tasks.split(",")], sets)
@@ -276,24 +330,20 @@ def main() -> int:
         if rc != 0:
             print(f"the sweep failed (exit {rc}); the report is not written", file=sys.stderr)
             return rc
-    rc = harness(report)
     out_dir = Path(a.report_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    table, rows = curves(a.out)
-    with (out_dir / "curves.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=["task", "arm", "run", "step", "seeds", "success_iqm", "success_low",
-                                            "success_high"])
-        w.writeheader()
-        w.writerows(rows)
-    if rows:
-        plot_curves(rows, out_dir / "curves.png")
-    (out_dir / "curves.md").write_text(table)
+    runs = ladder_runs(Path(a.out), out_dir, Path(ROOT / a.records) if a.records else None) if code else []
+    rc = harness(report)
+    if code:
+        print(write_analysis(runs, out_dir))
+    else:
+        table, rows = curves(a.out)
+        write_curves(rows, out_dir)
+        (out_dir / "curves.md").write_text(table)
+        print(table)
     diag = diagnostics(a.out)
     (out_dir / "diagnostics.md").write_text(diag)
-    print(table)
     print(diag)
-    if code:
-        print(write_analysis(Path(a.out), out_dir, Path(ROOT / a.records) if a.records else None))
     print(f"{(time.time() - t0) / 60:.1f} min", file=sys.stderr)
     return rc
 

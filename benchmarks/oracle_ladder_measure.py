@@ -10,17 +10,22 @@ scripted-expert episodes (they succeed) and uniform-random-action episodes — t
 - from ``updates.csv``: each refit's correlation of f with success and of psi with success, |D_ref| and
   |r_VLM| on fresh episodes, so the speed at which f comes to rank like the oracle is visible per refit.
 
-    .venv/bin/python benchmarks/oracle_ladder.py --measure      # writes <report-dir>/measurements.md
+    .venv/bin/python benchmarks/oracle_ladder_measure.py --out ~/mvr-runs/oracle-ladder \
+        --report-dir reports/examples/oracle-ladder                # writes <report-dir>/measurements.md
+    .venv/bin/python benchmarks/oracle_ladder.py --measure      # the same, with oracle_ladder.py's folders
 """
 
 from __future__ import annotations
 
+import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
-from oracle_study import read_rows, run_dirs
 
+from core.run_format import UPDATES_FILE, read_table
 from core.stats import spearman
+from reports.study_runs import column, study_runs
 
 STAGES = (0.0, 0.25, 0.5, 0.75, 1.01)
 """Progress bins of the stage table: [0, 0.25), [0.25, 0.5), [0.5, 0.75), [0.75, 1]."""
@@ -68,7 +73,7 @@ def measure_run(run: Path, expert: tuple, random: tuple) -> dict[str, object]:
             sel = (allp >= lo) & (allp < hi)
             stages.append(float(w * allr[sel].mean()) if sel.any() else float("nan"))
         within = [float(w * (r_e[ex_ids == i].max() - r_e[ex_ids == i].min())) for i in np.unique(ex_ids)]
-        up = read_rows(run / "updates.csv")
+        up = read_table(run / UPDATES_FILE)
         return {
             "run": "/".join(run.parts[run.parts.index("cw10") + 1:]), "step": tr.step, "w": w,
             "spearman_f_progress": spearman(allf, allp), "spearman_r_progress": spearman(allr, allp),
@@ -89,14 +94,15 @@ def entropy_coefficients(out: str, tasks: list[str]) -> str:
     from harness.trained import load_trained
 
     by_arm: dict[tuple[str, str], list[float]] = {}
-    for task, method, variant, run in run_dirs(out, "summary.json"):
-        if task not in tasks:
+    for run in study_runs(out, finished=True):
+        if run.task not in tasks:
             continue
-        tr = load_trained(run, log=lambda *_: None)
+        tr = load_trained(run.path, log=lambda *_: None)
         try:
             st = getattr(tr.agent, "ent_coef_state", None)
             if st is not None:
-                by_arm.setdefault((task, f"{method}/{variant}"), []).append(float(st.apply_fn({"params": st.params})))
+                key = (run.task, f"{run.method}/{column(run)}")
+                by_arm.setdefault(key, []).append(float(st.apply_fn({"params": st.params})))
         finally:
             tr.close()
     lines = ["| task | method/variant | runs | alpha (mean) | alpha (min - max) |", "|---|---|---|---|---|"]
@@ -118,7 +124,7 @@ def measure(out: str, tasks: list[str], episodes: int = 5) -> str:
         return f"{x:.3f}" if isinstance(x, float) and np.isfinite(x) else ("–" if isinstance(x, float) else str(x))
 
     for task in tasks:
-        runs = [run for t, method, _, run in run_dirs(out, "summary.json") if t == task and method == "mvr"]
+        runs = [r.path for r in study_runs(out, finished=True) if r.task == task and r.method == "mvr"]
         if not runs:
             continue
         expert = episodes_states(task, episodes, expert=True)
@@ -134,3 +140,20 @@ def measure(out: str, tasks: list[str], episodes: int = 5) -> str:
     return ("Expert and random states: " + f"{episodes} episodes each (seeds 2000+), 500 steps.\n\n"
             + "\n".join(lines) + "\n\nPer refit (updates.csv):\n\n" + "\n".join(refit_lines)
             + "\n\nEntropy coefficient of the final agents:\n\n" + entropy_coefficients(out, tasks))
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", required=True, help="the ladder's run directories")
+    p.add_argument("--report-dir", required=True, help="where measurements.md goes")
+    p.add_argument("--tasks", default="window-close,handle-press-side", help="ladder tasks (comma list)")
+    a = p.parse_args()
+    text = measure(a.out, a.tasks.split(","))
+    Path(a.report_dir).mkdir(parents=True, exist_ok=True)
+    (Path(a.report_dir) / "measurements.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

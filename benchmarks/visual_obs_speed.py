@@ -1,6 +1,6 @@
 """Env steps/s of the training vector env with and without visual observations (``obs.visual``), on CPU.
 
-The harness's own pieces: `runtime.session.make_env_fn` envs in a DummyVecEnv (``--envs``, default 8 as the
+The harness's own pieces: `runtime.run_parts.make_env_fn` envs in a DummyVecEnv (``--envs``, default 8 as the
 paper's runs), plain or wrapped by `runtime.observations.VisualVecEnv` (one view rendered per env per step, all
 frames encoded in one batch); uniform random actions (MetaWorld episodes last 500 steps, so a short run has no
 reset: an ended episode adds one frame, encoded in a batch of its own).
@@ -37,7 +37,7 @@ def bench(encoder_name: str, task: Any, n_envs: int, steps: int, size: int) -> d
 
     from runtime.config import ObsConfig
     from runtime.observations import VisualObservations
-    from runtime.session import make_env_fn
+    from runtime.run_parts import make_env_fn
     from vlm.encoders import make_encoder
 
     visual = None

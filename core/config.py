@@ -77,7 +77,7 @@ def iter_keys(cls: type, prefix: str = "") -> list[tuple[str, Any, Any, str]]:
     for f in fields(cls):
         typ = hints[f.name]
         value = getattr(default, f.name)
-        if is_dataclass(typ):
+        if isinstance(typ, type) and is_dataclass(typ):
             out.extend(iter_keys(typ, prefix + f.name + "."))
         else:
             out.append((prefix + f.name, typ, value, docs.get(f.name, "")))

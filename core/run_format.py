@@ -3,7 +3,8 @@
 ``<out>/<suite>/<task>/<method>[/<column>]/seed<k>/`` holds `CONFIG_FILE`, `META_FILE` (schema `META_SCHEMA`,
 with the task and method entries reports need: `META_TASK_KEYS`, `META_METHOD_KEYS`), `EVAL_FILE` (columns
 `EVAL_COLUMNS` first), `UPDATES_FILE`, `SUMMARY_FILE` (only when complete), the checkpoint folders
-(`CHECKPOINT_DIRS`, temp and set-aside ones by prefix), ``tb/``, ``recordings/`` and `LOCK_FILE`.
+(`CHECKPOINT_DIRS`, each holding the ``CHECKPOINT_*`` files; temp and set-aside ones by prefix), ``tb/``,
+``recordings/`` and `LOCK_FILE`.
 `read_table` is the one reader of the CSV tables.
 """
 
@@ -37,6 +38,18 @@ META_METHOD_KEYS = ("name", "title", "order", "column")
 
 CHECKPOINT_DIRS = ("checkpoint", "checkpoint.prev")
 """The two newest complete checkpoints, newest first: a damaged newest one falls back to the previous one."""
+CHECKPOINT_AGENT = "agent.bin"
+"""In a checkpoint folder: the agent's parameters, optimiser states and entropy coefficient (no pickle)."""
+CHECKPOINT_BUFFER = "buffer.npz"
+"""The replay buffer's arrays (when ``checkpoint.save_buffer``)."""
+CHECKPOINT_ENVS = "envs.npz"
+"""Each training env's action replay since its last reset (with state.json's RNG states: the envs again)."""
+CHECKPOINT_METHOD = "method"
+"""The reward method's state tree (``method.json`` + ``method.npz``, `core.state_io`)."""
+CHECKPOINT_RELAY = "relay.bin"
+"""The relay agent of a method that trains a second policy (FuRL)."""
+CHECKPOINT_STATE = "state.json"
+"""Written last into a checkpoint: the loop counters, every RNG, file digests; a folder with it is complete."""
 TMP_PREFIX = ".checkpoint-"
 """A checkpoint being written (`CheckpointWriter`); one holding its state.json is complete, and a candidate."""
 DAMAGED_PREFIX = "checkpoint.damaged-"

@@ -41,7 +41,7 @@ def save_tree(tree: dict[str, Any], base: Path) -> None:
     """Write ``base.json`` (structure, scalars) and ``base.npz`` (arrays)."""
     arrays: dict[str, np.ndarray] = {}
     skeleton = _split(tree, arrays, "")
-    np.savez(base.with_suffix(".npz"), **arrays)
+    np.savez(base.with_suffix(".npz"), **arrays)  # type: ignore[arg-type]  # (mypy matches ** to allow_pickle)
     base.with_suffix(".json").write_text(json.dumps(skeleton))
 
 

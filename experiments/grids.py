@@ -92,7 +92,8 @@ ORACLE_VLM = (("vlm.backbone", "synthetic"), ("vlm.synthetic_bias", "az000=0.3")
               *UNIT_INSTRUMENT)
 """The oracle study's and the first ladder's VLM: the synthetic instrument in its 0..1 units, a 0.3 score bias on
 one view (az000), noise 0.05. Those studies ran MVR at the paper-literal calibration (`PAPER_LITERAL_MVR`); both
-sets reproduce their recorded runs (same run ids: `runtime.runs.IDENTITY_DEFAULTS`)."""
+sets reproduce their recorded runs (same run ids: those fields enter a run's id only away from these values,
+their `since(...)` declarations)."""
 
 
 def _oracle(method: str, variant: str, axes: tuple[tuple[str, tuple[Any, ...]], ...] = ()) -> Block:
@@ -133,8 +134,9 @@ def _ladder() -> tuple[Block, ...]:
     return tuple(blocks)
 
 
-CODE_LADDER_SEEDS = {"window-close": {"wide": tuple(range(10)), "narrow": tuple(range(5))},
-                     "handle-press-side": {"wide": (0, 1, 2), "narrow": (0, 1, 2)}}
+CODE_LADDER_SEEDS: dict[str, dict[str, tuple[int, ...]]] = {
+    "window-close": {"wide": tuple(range(10)), "narrow": tuple(range(5))},
+    "handle-press-side": {"wide": (0, 1, 2), "narrow": (0, 1, 2)}}
 """Seeds of the ladder at MVR's code calibration: window-close 10 for B, D and frozen (their successes are sporadic),
 5 for the other arms; handle-press-side 3 for each of its arms."""
 CLEAN_ORACLE = (("vlm.backbone", "synthetic"),)

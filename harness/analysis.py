@@ -100,6 +100,7 @@ def analyze_run(trained: TrainedRun, episodes: int, log: Log = print) -> RunAnal
     if trained.scorer is None:
         raise RunDirError(f"method {trained.cfg.method!r} has no backbone: there is no VLM signal to analyze")
     method, scorer = trained.method, trained.scorer
+    assert method.filming is not None  # the scorer is built from it
     views = method.camera_views()
     if not views:
         raise RunDirError(f"method {trained.cfg.method!r} names no camera views (RewardMethod.camera_views)")
@@ -140,6 +141,7 @@ def analyze(paths: Sequence[Path], episodes: int = 100, checkpoint: str | None =
     results = []
     for p in paths:
         trained = load_trained(Path(p), checkpoint, require_backbone=True, log=log)
+        assert trained.scorer is not None  # require_backbone
         try:
             log(f"[analyze] {trained.label}: checkpoint {trained.checkpoint.name}/ (step {trained.step:,}), "
                 f"{episodes} episodes, backbone {trained.scorer.backbone.display_name}")

@@ -138,7 +138,7 @@ def markdown_report(runs: Sequence[RunAnalysis]) -> str:
 
 def latex_tables(runs: Sequence[RunAnalysis]) -> dict[str, str]:
     """File name -> LaTeX of the three tables (booktabs, the paper's layout)."""
-    parts = []
+    parts: list[str] = []
     for r in runs:
         header, rows = correlation_table(r, latex=True)
         parts.append(_tabular(header, rows, f"\\textbf{{Reward-signal correlations ({tex_escape(r.label)}).}}",

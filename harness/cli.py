@@ -341,7 +341,7 @@ COMMANDS = {"list": cmd_list, "run": cmd_run, "show": cmd_show, "config": cmd_co
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser(command_of(argv)).parse_args(argv)
-    handler = COMMANDS.get(args.command) or getattr(args, "handler", None)
+    handler = COMMANDS.get(args.command) or args.handler  # every other command sets one (set_defaults)
     try:
         return int(handler(args) or 0)
     except user_errors() as err:  # evaluated only when an exception comes

@@ -17,7 +17,7 @@ TABLES = (ASSET_FILES, WEIGHT_FILES)
 """The tables with a ``harness <kind>`` command."""
 
 
-def one_line(err: BaseException) -> str:
+def one_line(err: BaseException | str) -> str:
     """An error message on one line (a message listing items on lines of their own joins them with "; ")."""
     lines = [" ".join(ln.split()) for ln in str(err).splitlines() if ln.strip()]
     text = lines[0] if lines else type(err).__name__

@@ -84,7 +84,7 @@ class States:
 def collect(trained: TrainedRun, episodes: int, log: Log = print) -> States:
     """The candidate states: the latest ``episodes`` recordings, else ``episodes`` rollouts (see the docstring)."""
     shaping = Shaping(trained.method)
-    parts: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]] = []
+    parts: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]] = []
     scenes: list[dict[str, np.ndarray] | None] = []
     files = list_recordings(trained.path / "recordings")
     if files:

@@ -51,7 +51,8 @@ def log_report(paths: Sequence[Path], markdown: str, out: Path, *, config: dict[
         raise ReportWandbError(f"--wandb-mode {mode!r} is not a mode; valid: {', '.join(WANDB_MODES)}")
     try:
         run = wandb.init(project=project, entity=entity or None, group=group or None, job_type="report",
-                         name=f"report {Path(config.get('runs_dir', out)).name}", dir=str(out), mode=mode,
+                         name=f"report {Path(config.get('runs_dir', out)).name}", dir=str(out),
+                         mode="offline" if mode == "offline" else "online",
                          config=config, reinit="finish_previous", settings=wandb.Settings(console="off",
                                                                                           disable_git=True))
     except wandb.errors.Error as err:
@@ -65,7 +66,7 @@ def log_report(paths: Sequence[Path], markdown: str, out: Path, *, config: dict[
             with open(path, newline="") as f:
                 rows = list(csv.reader(f))
             if rows:
-                data[f"tables/{path.stem}"] = wandb.Table(columns=rows[0], data=typed_rows(rows[1:]))
+                data[f"tables/{path.stem}"] = wandb.Table(columns=[*rows[0]], data=typed_rows(rows[1:]))
     data["report"] = wandb.Html(f"<pre>{html.escape(markdown)}</pre>")
     run.log(data)
     where = str(Path(run.dir).parent) if mode == "offline" else str(run.url)

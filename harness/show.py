@@ -6,7 +6,7 @@ from pathlib import Path
 
 from core.config import ConfigError
 from core.registry import UnknownNameError
-from core.run_format import SUMMARY_NO_OP
+from core.run_format import CHECKPOINT_STATE, SUMMARY_NO_OP
 from runtime.agents import agent_kind
 from runtime.config import from_dict
 from runtime.runs import RunDir, RunDirError, column_name, latest_checkpoint, lock_holder, read_json
@@ -18,7 +18,7 @@ def _status(run: RunDir) -> tuple[str, int, int]:
     if run.is_complete():
         return "complete", int(read_json(run.summary_path).get("steps", total)), total
     ckpt = latest_checkpoint(run)
-    done = int(read_json(ckpt / "state.json")["step"]) if ckpt else 0
+    done = int(read_json(ckpt / CHECKPOINT_STATE)["step"]) if ckpt else 0
     if holder := lock_holder(run.path):
         return f"training now ({holder})", done, total
     return ("incomplete (resumable)" if ckpt else "incomplete (no checkpoint yet)"), done, total

@@ -10,24 +10,20 @@ episodes of the run's evaluations.
 
 from __future__ import annotations
 
-import copy
 import zipfile
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from stable_baselines3.common.vec_env import DummyVecEnv
-
 import tasks as task_registry
 from core.config import ConfigError
-from core.state_io import load_tree
 from methods.base import RewardMethod
-from runtime import agents as agent_lib
 from runtime.config import RunConfig, from_dict
 from runtime.envs import TrackedEnv
 from runtime.evaluation import Rollout, rollouts, success_bar
-from runtime.observations import VisualEnv, build_visual
+from runtime.observations import VisualEnv
+from runtime.run_parts import build_run_parts
 from runtime.runs import (
     CHECKPOINT_DIRS,
     CheckpointDamaged,
@@ -39,7 +35,7 @@ from runtime.runs import (
     select_checkpoint,
     verify_checkpoint,
 )
-from runtime.session import build_method, make_env_fn
+from runtime.session_checkpoint import load_agent_and_method
 from runtime.video import VideoScorer
 from tasks.base import TaskSpec
 
@@ -129,36 +125,18 @@ def load_trained(path: Path, checkpoint: str | None = None, *, record_physics: b
     except ConfigError as err:
         raise RunDirError(f"{run.config_path} does not load as a run config: {err}") from None
     task = task_registry.get_task(cfg.suite, cfg.task).configured(cfg.env)
-    method = build_method(cfg, task)
-    if require_backbone and method.filming is None:
-        raise RunDirError(f"{path}: method {cfg.method!r} has no backbone, so there is no VLM signal to analyze")
-    ckpt, state = find_checkpoint(run, config_digest(cfg), checkpoint, log)
-    record = method.needs_physics if record_physics is None else record_physics
-    # pixel observations (obs.visual): the policy acts on state + embedding, as in training; records keep states
-    visual = build_visual(cfg.obs, task, cfg.render.visual)
-    tracked = make_env_fn(task, cfg.seed + cfg.eval.seed_offset, record, False, visual)()
-    eval_env: TrackedEnv | VisualEnv = tracked if visual is None else visual.single_env(tracked)
-    eval_initial = eval_env.snapshot()  # as a training session takes it: before anything touches the env
-    model = copy.copy(task.handles(tracked)[0])  # before any reset: the compiled scene (MjModel copies are deep)
-    scorer = None
+    parts = build_run_parts(cfg, task, loading=True, record_physics=record_physics)
     try:
-        if method.filming is not None:
-            scorer = VideoScorer.filming(cfg, task, method.filming, model)
-        method.setup(scorer.backbone.encode_text if scorer is not None else None)
-        # the policy's networks do not depend on the buffer or the number of envs: a tiny buffer, one env
-        agent_cfg = replace(cfg.agent, buffer_size=min(cfg.agent.buffer_size, max(cfg.agent.batch_size, 16)))
-        venv = DummyVecEnv([make_env_fn(task, cfg.seed, False, False, visual)])
-        agent = agent_lib.build_agent(agent_cfg, venv if visual is None else visual.vec_env(venv),
-                                      cfg.seed, cfg.steps or 0, cfg.env.n_envs, spec=agent_lib.agent_spec(cfg))
+        if require_backbone and parts.method.filming is None:
+            raise RunDirError(f"{path}: method {cfg.method!r} has no backbone, so there is no VLM signal to analyze")
+        ckpt, state = find_checkpoint(run, config_digest(cfg), checkpoint, log)
         try:
-            agent_lib.load_agent_state(agent, ckpt / "agent.bin")
-            method.load_state_dict(load_tree(ckpt / "method"))
+            load_agent_and_method(parts.agent, parts.method, ckpt)
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
             raise RunDirError(f"checkpoint {ckpt} does not load into the run's agent and method "
                               f"({type(err).__name__}: {err})") from None
     except BaseException:
-        eval_env.close()
-        if scorer is not None:
-            scorer.close()
+        parts.close()
         raise
-    return TrainedRun(path, cfg, task, method, agent, ckpt, int(state["step"]), scorer, eval_env, eval_initial, model)
+    return TrainedRun(path, cfg, task, parts.method, parts.agent, ckpt, int(state["step"]), parts.scorer,
+                      parts.eval_env, parts.eval_initial, parts.model)

@@ -13,12 +13,13 @@ import importlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from core.config import ConfigError
 from core.registry import Registry, UnknownNameError
+from methods.run_view import RunView
 from tasks.base import TaskSpec
 
 BatchReward = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
@@ -26,20 +27,6 @@ BatchReward = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndar
 
 TextEncoder = Callable[[list[str]], np.ndarray]
 """``prompts -> float32[N, D]`` L2-normalised text embeddings of the run's backbone."""
-
-
-class RunView(Protocol):
-    """What a method may read of the run's config (the harness's RunConfig satisfies it)."""
-
-    seed: int
-    steps: int | None
-    variant: str | None
-    agent: Any
-    env: Any
-    vlm: Any
-
-    @property
-    def method_config(self) -> Any: ...
 
 
 @dataclass
@@ -336,7 +323,7 @@ class MethodInfo:
         if not isinstance(self.target, str):
             return self.target
         module, _, attr = self.target.partition(":")
-        return getattr(importlib.import_module(module), attr)  # type: ignore[no-any-return]
+        return getattr(importlib.import_module(module), attr)
 
     def preset(self, variant: str | None) -> dict[str, Any]:
         """The config values ``variant`` sets ({} for none)."""

@@ -3,9 +3,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from core.config import MAX_BATCH, MAX_SIZE, MAX_WIDTH, at_most, in_range, non_negative, positive
+from core.identity_fields import ALWAYS
 
 
 @dataclass(frozen=True)
@@ -16,23 +17,23 @@ class StateModelFit:
     reads its fitting fields directly from the section.
     """
 
-    update_every: int = 100_000
+    update_every: int = field(default=100_000, metadata=ALWAYS)
     """Environment steps between refits of the state model (MVR's T_update); the buffer is relabeled after each."""
-    dataset_size: int = 20_000
+    dataset_size: int = field(default=20_000, metadata=ALWAYS)
     """Capacity of the state model's dataset in rows (filmed states; oldest out first)."""
-    hidden: int = 512
+    hidden: int = field(default=512, metadata=ALWAYS)
     """Hidden width of the state model (two hidden ReLU layers, like MVR's g_state)."""
-    lr: float = 5e-4
+    lr: float = field(default=5e-4, metadata=ALWAYS)
     """AdamW learning rate of the state model."""
-    weight_decay: float = 1e-3
+    weight_decay: float = field(default=1e-3, metadata=ALWAYS)
     """AdamW weight decay of the state model."""
-    batch_size: int = 256
+    batch_size: int = field(default=256, metadata=ALWAYS)
     """Rows per gradient step of the state model's MSE fit."""
-    max_epochs: int = 50
+    max_epochs: int = field(default=50, metadata=ALWAYS)
     """Upper bound on passes over the dataset per refit (early stopping usually ends sooner)."""
-    patience: int = 5
+    patience: int = field(default=5, metadata=ALWAYS)
     """Epochs without validation improvement before stopping."""
-    val_fraction: float = 0.05
+    val_fraction: float = field(default=0.05, metadata=ALWAYS)
     """Held-out fraction of the filmed episodes for early stopping."""
 
     def validate_fit(self, min_name: str) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, cast
 
 from reports.load import RunRecord, TaskInfo
 from reports.normalisation import normalise, random_return
@@ -59,7 +59,7 @@ class Catalog:
         except KeyError:
             known = ", ".join(f"{s}/{t}" for s, t in self.tasks) or "(none)"
             raise KeyError(f"no task facts for {suite}/{task}: no run of it here; tasks with runs: {known}") from None
-        metric = f["metric"] if self.metric == "auto" else self.metric
+        metric = f["metric"] if self.metric == "auto" else cast(Literal["return", "success"], self.metric)  # METRICS
         return TaskInfo(metric=metric, max_return=f["max_return"], success_bar=f["success_bar"])
 
     def use_metric(self, metric: str) -> None:

@@ -26,10 +26,10 @@ def _chain(env: Any) -> list[Any]:
 
 def rng_states(env: Any) -> list[dict[str, Any] | None]:
     """Bit-generator states of every seeded generator along a wrapper chain (JSON-ready)."""
-    states = []
+    states: list[dict[str, Any] | None] = []
     for layer in _chain(env):
         gen = vars(layer).get("_np_random")
-        states.append(gen.bit_generator.state if isinstance(gen, np.random.Generator) else None)
+        states.append(dict(gen.bit_generator.state) if isinstance(gen, np.random.Generator) else None)
     return states
 
 
@@ -100,6 +100,7 @@ class TrackedEnv(gym.Wrapper):
         action = np.array(action, copy=True)
         self._actions.append(action)
         obs, reward, terminated, truncated, info = self.env.step(action)
+        assert self._last_obs is not None, "step() before reset()"
         self._obs.append(self._last_obs)
         self._rew.append(float(reward))
         self._succ.append(float(info.get("success", 0.0)))
@@ -119,7 +120,7 @@ class TrackedEnv(gym.Wrapper):
 
     def snapshot(self) -> dict[str, Any]:
         """(RNG states before the current episode's reset, its reset seed, the actions since)."""
-        acts = np.stack(self._actions) if self._actions else np.zeros((0,) + self.action_space.shape, np.float32)
+        acts = np.stack(self._actions) if self._actions else np.zeros((0, *(self.action_space.shape or ())), np.float32)
         return {"rng": self._reset_rng, "seed": self._reset_seed, "actions": acts}
 
     def restore(self, snap: dict[str, Any]) -> np.ndarray:

@@ -171,7 +171,7 @@ class VisualVecEnv(VecEnvWrapper):
         return self.visual.concat(states, self.visual.embed([s.frame() for s in self.sources]))
 
     def reset(self) -> np.ndarray:
-        return self.observe(self.venv.reset())
+        return self.observe(np.asarray(self.venv.reset()))
 
     def step_wait(self) -> Any:
         obs, rewards, dones, infos = self.venv.step_wait()
@@ -180,11 +180,13 @@ class VisualVecEnv(VecEnvWrapper):
             emb = self.visual.embed([infos[i].pop(TERMINAL_FRAME) for i in ended])
             for j, i in enumerate(ended):
                 infos[i]["terminal_observation"] = self.visual.concat(infos[i]["terminal_observation"], emb[j])
-        return self.observe(obs), rewards, dones, infos
+        return self.observe(np.asarray(obs)), rewards, dones, infos
 
 
 class VisualEnv(gym.Wrapper):
     """The single evaluation env with visual observations (a `TrackedEnv` with a `FrameSource` inside)."""
+
+    env: TrackedEnv
 
     def __init__(self, env: TrackedEnv, visual: VisualObservations) -> None:
         super().__init__(env)

@@ -265,7 +265,7 @@ def read_recording(path: str | Path, *, decode_images: bool = True) -> Recording
     for view, items in images.items():
         items.sort(key=lambda x: x[0])
         rec.frame_steps[view] = np.array([s for s, _ in items], dtype=np.int64)
-        rec.frames[view] = np.stack([i for _, i in items]) if decode_images else np.zeros(0, np.uint8)
+        rec.frames[view] = np.stack([i for _, i in items if i is not None]) if decode_images else np.zeros(0, np.uint8)
     if states:
         states.sort(key=lambda m: m["step"])
         rec.steps = np.array([m["step"] for m in states], dtype=np.int64)

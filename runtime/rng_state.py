@@ -10,7 +10,9 @@ import numpy as np
 
 
 def global_rng_state() -> dict[str, Any]:
-    state = {"numpy": _np_state_to_json(np.random.get_state()), "python": _py_state_to_json(random.getstate())}
+    # numpy's stub says get_state() returns the dict (legacy=False); its default is legacy=True, the tuple
+    state = {"numpy": _np_state_to_json(np.random.get_state()),  # type: ignore[arg-type]
+             "python": _py_state_to_json(random.getstate())}
     try:
         import torch
 

@@ -16,16 +16,14 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import DummyVecEnv
 
 from core.run_format import SUMMARY_NO_OP
-from methods import Episode, RewardMethod
+from methods import Episode
 from runtime import agents as agent_lib
 from runtime.activity import Activity, no_op_reason
-from runtime.config import RunConfig, check_views
-from runtime.envs import SuccessReward, TrackedEnv
+from runtime.config import RunConfig
 from runtime.evaluation import evaluate, success_bar
-from runtime.observations import VisualEnv, VisualObservations, VisualVecEnv, build_visual
+from runtime.run_parts import build_run_parts
 from runtime.runs import (
     RunDir,
     atomic_write_json,
@@ -35,30 +33,8 @@ from runtime.scalars import TrainingScalars, session_scalars
 from runtime.session_checkpoint import load_reward, restore_checkpoint, write_checkpoint
 from runtime.shaping import Shaping
 from runtime.stops import RunStopped, StopRequest
-from runtime.video import VideoScorer
 from runtime.wandb_log import require_wandb
 from tasks.base import TaskSpec
-
-
-def build_method(cfg: RunConfig, task: TaskSpec) -> RewardMethod:
-    """The run's reward method, from its registration (``cfg`` validated: its variant is one the method has)."""
-    check_views(cfg, task)
-    return cfg.method_info.cls(cfg, task)
-
-
-def make_env_fn(task: TaskSpec, seed: int, record_physics: bool, sparse: bool,
-                visual: VisualObservations | None = None) -> Any:
-    """A factory of one tracked env (with a `FrameSource` below the tracking layer for visual observations)."""
-
-    def _make() -> TrackedEnv:
-        env = task.make_env(seed)
-        if sparse:
-            env = SuccessReward(env)
-        if visual is not None:
-            env = visual.wrap(env)
-        return TrackedEnv(env, record_physics=record_physics, handles=task.handles)
-
-    return _make
 
 
 class HarnessCallback(BaseCallback):
@@ -110,33 +86,18 @@ class TrainingSession:
         self.cfg, self.task, self.run = cfg, task, run
         self.log = log
         """Where notices go (`train`'s ``log``): a damaged checkpoint a swap sets aside."""
-        self.method = build_method(cfg, task)
+        parts = build_run_parts(cfg, task, run_dir=run.path)  # a filming method's missing weights fail here
+        self.method = parts.method
         # visual observations: the agent sees concat(state, embedding), reward models the state part only
-        self.visual = build_visual(cfg.obs, task, cfg.render.visual)
+        self.visual = parts.visual
         self.state_dim = task.obs_dim if self.visual is not None else None
         self.shaping = Shaping(self.method, self.state_dim)
-        sparse = self.method.shape.sparse_task_reward
-        if sparse and task.metric != "success":
-            raise ValueError(f"variant {cfg.variant!r} trains on the sparse task reward and needs a task with a "
-                             f"success flag; {task.key} has none")
-        record = self.method.needs_physics
-        self.vec = DummyVecEnv(
-            [make_env_fn(task, cfg.seed + rank, record, sparse, self.visual) for rank in range(cfg.env.n_envs)]
-        )
-        self.env: DummyVecEnv | VisualVecEnv = self.vec if self.visual is None else self.visual.vec_env(self.vec)
-        eval_env = make_env_fn(task, cfg.seed + cfg.eval.seed_offset, False, False, self.visual)()
-        self.eval_env: TrackedEnv | VisualEnv = eval_env if self.visual is None else self.visual.single_env(eval_env)
-        self.eval_initial = self.eval_env.snapshot()
-        self.scorer: VideoScorer | None = None
-        if self.method.filming is not None:  # built now, so missing weights fail before training starts
-            model, _ = task.handles(self.vec.envs[0])
-            self.scorer = VideoScorer.filming(cfg, task, self.method.filming, model, run_dir=run.path,
-                                              record=cfg.render.record)
-        self.agent = agent_lib.build_agent(cfg.agent, self.env, cfg.seed, cfg.steps or 0, cfg.env.n_envs,
-                                           spec=agent_lib.agent_spec(cfg))
+        self.vec, self.env = parts.vec, parts.env
+        self.eval_env, self.eval_initial = parts.eval_env, parts.eval_initial
+        self.scorer = parts.scorer
+        self.agent = parts.agent
         # on-policy agents (PPO) keep no replay buffer: nothing to relabel or checkpoint between rollouts
         self.buffer: agent_lib.ShapedReplayBuffer | None = getattr(self.agent, "replay_buffer", None)
-        self.method.setup(self.scorer.backbone.encode_text if self.scorer is not None else None)
         self.frozen = bool(cfg.reward_from)
         """The method's reward was loaded from ``reward_from`` and is kept: never updated, filmed or relabeled."""
         if self.frozen:

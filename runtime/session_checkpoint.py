@@ -14,6 +14,13 @@ from typing import Any
 
 import numpy as np
 
+from core.run_format import (
+    CHECKPOINT_AGENT,
+    CHECKPOINT_BUFFER,
+    CHECKPOINT_ENVS,
+    CHECKPOINT_METHOD,
+    CHECKPOINT_RELAY,
+)
 from core.state_io import load_tree, save_tree
 from runtime import agents as agent_lib
 from runtime.activity import Activity
@@ -29,16 +36,16 @@ def write_checkpoint(s: Any, step: int) -> None:
     writer: CheckpointWriter | None = None
     try:
         writer = CheckpointWriter(s.run, s.log)
-        agent_lib.save_agent_state(s.agent, writer.file("agent.bin"), s.policy_keys)
+        agent_lib.save_agent_state(s.agent, writer.file(CHECKPOINT_AGENT), s.policy_keys)
         if s.cfg.checkpoint.save_buffer and s.buffer is not None:
-            np.savez(writer.file("buffer.npz"), **s.buffer.state_arrays())
+            np.savez(writer.file(CHECKPOINT_BUFFER), **s.buffer.state_arrays())
         snaps = [e.snapshot() for e in s.vec.envs]
-        np.savez(writer.file("envs.npz"), **{f"actions_{i}": s["actions"] for i, s in enumerate(snaps)})
-        save_tree(s.method.state_dict(), writer.file("method"))
+        np.savez(writer.file(CHECKPOINT_ENVS), **{f"actions_{i}": s["actions"] for i, s in enumerate(snaps)})
+        save_tree(s.method.state_dict(), writer.file(CHECKPOINT_METHOD))
         relay_state = None
         if s.relay is not None:
             blob, relay_state = s.relay.state()
-            writer.file("relay.bin").write_bytes(blob)
+            writer.file(CHECKPOINT_RELAY).write_bytes(blob)
         state = {
             "version": CHECKPOINT_VERSION,
             "step": step,
@@ -67,23 +74,23 @@ def write_checkpoint(s: Any, step: int) -> None:
         raise
     s.last_ckpt_step = step
 
+
 def restore_checkpoint(s: Any, ckpt: Path, state: dict[str, Any]) -> None:
     """Load a checkpoint written by `write_checkpoint` (verified by `select_checkpoint`) into this fresh session."""
     if state.get("version") != CHECKPOINT_VERSION:
         raise RunDirError(f"checkpoint {ckpt} has version {state.get('version')}, expected {CHECKPOINT_VERSION}; "
                           "it was written by another harness version. Rerun with --force to start over.")
     try:
-        agent_lib.load_agent_state(s.agent, ckpt / "agent.bin")
+        load_agent_and_method(s.agent, s.method, ckpt)
         if s.buffer is not None:
             if state["buffer_saved"]:
-                with np.load(ckpt / "buffer.npz") as z:
+                with np.load(ckpt / CHECKPOINT_BUFFER) as z:
                     s.buffer.load_state_arrays(dict(z))
             s.buffer.rng.bit_generator.state = state["buffer_rng"]
-        with np.load(ckpt / "envs.npz") as z:
+        with np.load(ckpt / CHECKPOINT_ENVS) as z:
             actions = [z[f"actions_{i}"] for i in range(len(s.vec.envs))]
-        s.method.load_state_dict(load_tree(ckpt / "method"))
         if s.relay is not None:
-            s.relay.load_state((ckpt / "relay.bin").read_bytes(), state["relay"], str(ckpt / "relay.bin"))
+            s.relay.load_state((ckpt / CHECKPOINT_RELAY).read_bytes(), state["relay"], str(ckpt / CHECKPOINT_RELAY))
         if s.scorer is not None and state.get("scorer"):  # a checkpoint may hold no scorer state
             s.scorer.load_state_dict(state["scorer"])
     except agent_lib.UnsafeCheckpointError as err:  # never loaded, and no advice to load it trustingly
@@ -109,6 +116,13 @@ def restore_checkpoint(s: Any, ckpt: Path, state: dict[str, Any]) -> None:
     s.last_ckpt_step = int(state["step"])
     s.started_at_step = int(state["step"])
     s.wall_before = float(state.get("wall_s", 0.0))
+
+
+def load_agent_and_method(agent: Any, method: Any, ckpt: Path) -> None:
+    """The agent's parameters and the method's state from checkpoint folder ``ckpt``: what a resume restores first
+    and all a loaded run (`harness.trained`) reads. The caller words the errors (a resume's and a reader's differ)."""
+    agent_lib.load_agent_state(agent, ckpt / CHECKPOINT_AGENT)
+    method.load_state_dict(load_tree(ckpt / CHECKPOINT_METHOD))
 
 
 def load_reward(method: Any, path: Path) -> None:

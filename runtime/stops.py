@@ -82,7 +82,7 @@ def stop_on_signals() -> Iterator[StopRequest]:
         yield _ACTIVE
         return
     request = StopRequest()
-    saved: dict[int, Any] = {}
+    saved: dict[signal.Signals, Any] = {}
     if threading.current_thread() is threading.main_thread():
         for sig in STOP_SIGNALS:
             if signal.getsignal(sig) is signal.SIG_IGN:

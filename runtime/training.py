@@ -57,6 +57,7 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
     check_views(cfg, task)  # a view the task's rig lacks fails before a run directory exists
     if cfg.steps is None:
         cfg = replace(cfg, steps=task.paper_budget)
+    assert cfg.steps is not None
     unit = agent_lib.rollout_transitions(cfg)  # the agent collects whole rollouts of this many transitions
     if cfg.steps % unit:
         rounded = -(-cfg.steps // unit) * unit

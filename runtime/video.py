@@ -85,7 +85,7 @@ class VideoScorer:
             scored = {}
             for v in views:
                 emb = self.backbone.encode_video(frames[v].frames)
-                scored[v] = (emb, self.backbone.similarity(emb, self.text))
+                scored[v] = (emb, self.backbone.similarity(emb, self.text))  # type: ignore[arg-type]  # (None: synthetic)
                 self.frames_rendered += int(frames[v].frames.shape[0] * frames[v].frames.shape[1])
                 self.clips_encoded += len(emb)
         for v in views:
@@ -100,6 +100,7 @@ class VideoScorer:
     def _record(self, ep: Episode, frames: dict[str, Any], segments: list[Segment], length: int) -> None:
         from runtime.recording import SegmentScore, record_episode, recording_path
 
+        assert self.run_dir is not None
         name = self.backbone.display_name
         scores = [SegmentScore(s.start, length, s.view, s.score, name) for s in segments]
         r = self.cfg.render

@@ -173,3 +173,16 @@ def test_every_test_file_sits_in_the_folder_of_what_it_tests():
                  and (p.parent.parent != tests or p.parent.name not in SOURCE_FOLDERS)]
     assert misplaced == []
     assert all((d / "__init__.py").is_file() for d in tests.iterdir() if d.is_dir() and d.name in SOURCE_FOLDERS)
+
+
+def test_no_benchmark_imports_another_benchmark_script():
+    """Code two benchmarks share lives in a library module (e.g. reports.ladder, experiments.study_settings), not
+    in a script the other imports as a sibling (that works only from benchmarks/ and hides the dependency)."""
+    scripts = {p.stem for p in (ROOT / "benchmarks").glob("*.py")}
+    bad = []
+    for path in sorted((ROOT / "benchmarks").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else []
+            bad += [f"{path.name}:{node.lineno} imports {n}" for n in names if n.split(".")[0] in scripts]
+    assert bad == []

@@ -12,7 +12,8 @@ import numpy as np
 from core.stats import finite_pairs
 
 
-def pair_agreement(scores: Sequence[float], truth: Sequence[float], min_gap: float = 0.0) -> float:
+def pair_agreement(scores: Sequence[float] | np.ndarray, truth: Sequence[float] | np.ndarray,
+                   min_gap: float = 0.0) -> float:
     """Of the pairs whose ``truth`` differs by more than ``min_gap``, the fraction the score orders the same way
     (a tied score counts 1/2); nan without such a pair."""
     s, t = finite_pairs(scores, truth)

@@ -26,10 +26,11 @@ from harness.probe.scoring import Signal, SignalRow, film, learned, measure_all
 from harness.probe.sets import RECIPES, ProbeRecipe, ProbeSet, cache_path, probe_set
 from methods import METHODS
 from runtime.config import RunConfig, resolve_config
-from runtime.session import build_method
+from runtime.run_parts import build_method
 from runtime.shaping import Shaping
 from runtime.video import VideoScorer
 from tasks.base import TaskSpec
+from vlm.backbones.synthetic import SyntheticBackbone
 
 Log = Callable[[str], Any]
 
@@ -154,7 +155,7 @@ def probe(*, suite: str = "cw10", tasks: Sequence[str] | None = None, method: st
             raise ConfigError(f"method {cfg.method!r} films nothing, so it has no video signal to probe; methods "
                               f"that film: {', '.join(filming_methods())}")
         scorer = VideoScorer.filming(cfg, task, m.filming, None)
-        if scorer.backbone.is_synthetic:  # each task its own draws: ten null rows are ten replicates, not one
+        if isinstance(scorer.backbone, SyntheticBackbone):  # each task its own draws: ten null rows, ten replicates
             scorer.backbone.reseed(task_stream(cfg.seed, task.key))
         if scorer.backbone.needs_frames:  # the model is only for rendering; building it costs an env (~0.7 s)
             scorer.model = compiled_model(task)

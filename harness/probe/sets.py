@@ -291,7 +291,7 @@ def save_set(probe: ProbeSet, path: Path) -> None:
                                    "scene": sorted(ep.scene)})
     arrays["header"] = np.array(json.dumps(header))
     buf = io.BytesIO()
-    np.savez(buf, **arrays)
+    np.savez(buf, **arrays)  # type: ignore[arg-type]  # (mypy matches ** to allow_pickle: bool)
     atomic_write_bytes(path, buf.getvalue())
 
 

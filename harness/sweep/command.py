@@ -56,7 +56,8 @@ def plan_table(runs: Sequence[PlannedRun], store: StateStore) -> str:
 
 def status_table(runs: Sequence[PlannedRun], store: StateStore) -> tuple[str, dict[str, int]]:
     """Summary table (id, run, state, steps, final metric, wall time) and the count of runs per state."""
-    rows, counts = [], {}
+    rows: list[tuple[Any, ...]] = []
+    counts: dict[str, int] = {}
     for r in runs:
         s = observe(r, store)
         counts[s.state] = counts.get(s.state, 0) + 1

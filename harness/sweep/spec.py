@@ -199,7 +199,7 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
         if not values:
             raise SweepError(f"{key}: no values given")
     seeds = parse_seeds(args.seeds) if args.seeds is not None else None
-    variants = variant_tokens(split_names(args.variants)) if args.variants is not None else None
+    variants = variant_tokens(split_names(args.variants) or ()) if args.variants is not None else None
     if blocks:
         f = Filters(suites=split_names(args.suites), tasks=split_names(args.tasks), methods=split_names(args.methods),
                     variants=variants, seeds=seeds,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -83,7 +84,7 @@ def _axis_values(where: str, key: str, values: Any) -> tuple[Any, ...]:
     items = tuple(values) if isinstance(values, list) else tuple(_stated(where, shown, values,
                                                                          lambda: split_values(key, str(values))))
     for v in items:
-        _stated(where, shown, values, lambda v=v: canonical(key, v))
+        _stated(where, shown, values, partial(canonical, key, v))
     return items
 
 
@@ -91,7 +92,7 @@ def _check_set(where: str, table: dict[str, Any]) -> dict[str, Any]:
     """A ``set`` table's dotted overrides, each key known and each value of its key's type."""
     flat = flatten(table)
     for key, value in flat.items():
-        _stated(where, f"set.{key}", value, lambda key=key, value=value: canonical(key, value))
+        _stated(where, f"set.{key}", value, partial(canonical, key, value))
     return flat
 
 
@@ -153,8 +154,8 @@ def load_spec(path: str | Path) -> tuple[tuple[str, ...], list[Block], list[dict
     names = _stated(where, "grid", data.get("grid"), lambda: grid_names(data.get("grid")))
     for key in ("budget", "steps"):
         if key in data:
-            _stated(where, key, data[key], lambda key=key: canonical(key, data[key]))
-    shared = {k: data[k] for k in ("budget", "steps", "out") if k in data}
+            _stated(where, key, data[key], partial(canonical, key, data[key]))
+    shared: dict[str, Any] = {k: data[k] for k in ("budget", "steps", "out") if k in data}
     shared.update(_check_set(where, data.get("set", {})))
     config_file = str(p.parent / data["config"]) if data.get("config") else None
     if config_file is not None and not Path(config_file).is_file():

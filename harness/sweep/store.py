@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from core.run_format import CHECKPOINT_STATE
 from harness.sweep.expand import PlannedRun
 from harness.sweep.spec import SweepSpec
 from runtime.runs import RunDir, RunDirError, atomic_write_json, latest_checkpoint, lock_holder, read_json
@@ -106,7 +107,7 @@ def _progress_steps(rd: RunDir) -> int | None:
     ckpt = latest_checkpoint(rd) if rd.path.is_dir() else None
     if ckpt is not None:
         with contextlib.suppress(RunDirError, OSError, KeyError, TypeError, ValueError):
-            return int(read_json(ckpt / "state.json")["step"])
+            return int(read_json(ckpt / CHECKPOINT_STATE)["step"])
     with contextlib.suppress(RunDirError, OSError, ValueError, KeyError):
         rows = rd.read_eval()
         if rows:

@@ -38,6 +38,7 @@ from methods.base import (
     RelaySpec,
     RewardMethod,
     RewardShape,
+    RunView,
     Segment,
     TextEncoder,
     UpdateReport,
@@ -55,6 +56,7 @@ from methods.common import (
 from methods.furl.buffers import EmbeddingBuffers, positive_mask
 from methods.furl.heads import NumpyHeads, ProjectionHeads, loss_after_success, loss_before_success
 from methods.furl.relay import RelaySchedule
+from tasks.base import TaskSpec
 
 DEFAULT_BACKBONE = "clip:RN50/openai"
 
@@ -65,7 +67,7 @@ class Furl(RewardMethod):
     name = "furl"
     shape = RewardShape(sample_time=True)  # the stored reward is r_task; FuRL's is computed per sampled batch
 
-    def __init__(self, cfg: Any, task: Any) -> None:
+    def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         super().__init__(cfg, task)
         f = self.config
         self.view = single_view(task, f.view)

@@ -17,6 +17,7 @@ from methods.base import (
     ReferenceSequence,
     RewardMethod,
     RewardShape,
+    RunView,
     Segment,
     StateSignal,
     UpdateReport,
@@ -27,6 +28,7 @@ from methods.mvr.relevance import NumpyRelevance, RelevanceModel
 from methods.mvr.reward import TabulatedReward, reward_floor
 from methods.mvr.trainer import FitSettings, fit
 from methods.mvr.variants import AZIMUTHS, variant_spec
+from tasks.base import TaskSpec
 
 SEQ_EPISODE = 1_000_000
 RECENT_EPISODES, RECENT_STRIDE = 20, 10
@@ -40,7 +42,7 @@ class MVR(RewardMethod):
 
     name = "mvr"
 
-    def __init__(self, cfg: Any, task: Any) -> None:
+    def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         super().__init__(cfg, task)
         m = self.config
         self.spec = variant_spec(cfg.variant)
@@ -72,7 +74,7 @@ class MVR(RewardMethod):
         self._recent: list[np.ndarray] = []
         """Every `RECENT_STRIDE`-th state of the last `RECENT_EPISODES` training episodes (how far a refit moves)."""
 
-    def _views(self, configured: tuple[str, ...], task: Any) -> list[str]:
+    def _views(self, configured: tuple[str, ...], task: TaskSpec) -> list[str]:
         rig = task.camera_rig
         views = list(configured) or rig.mvr_views()
         if self.spec.n_views is not None:

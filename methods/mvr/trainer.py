@@ -44,7 +44,7 @@ class FitSettings:
     @classmethod
     def from_config(cls, section: Any, **overrides: Any) -> FitSettings:
         """The fields of an mvr config section that share a name with a setting, then ``overrides``."""
-        return settings_from(cls, section, **overrides)  # type: ignore[no-any-return]
+        return settings_from(cls, section, **overrides)
 
 
 def sample_pairs(n: int, count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -147,9 +147,10 @@ def _fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentD
     last_terms: dict[str, float] = {}
 
     def val_loss() -> float:
+        assert val is not None and val_pairs is not None
         model.train(False)
         with torch.no_grad():
-            return float(relevance_loss(model, *val, *val_pairs, s)[0])  # type: ignore[misc]
+            return float(relevance_loss(model, *val, *val_pairs, s)[0])
 
     for epoch in range(1, s.max_epochs + 1):
         model.train()
@@ -186,9 +187,10 @@ def _fit(model: RelevanceModel, optimizer: torch.optim.Optimizer, data: SegmentD
     out: dict[str, Any] = {"epochs": epoch, "gradient_steps": updates, "train_segments": len(train_idx),
                            "val_segments": len(val_idx), **{f"train_{k}": v for k, v in last_terms.items()}}
     if val is not None:
+        assert val_pairs is not None
         with torch.no_grad():
             f_val, _ = model.segment_summary(val[0])
         out["val_loss"] = best[0]
         out["best_epoch"] = best[2]
-        out["val_pair_accuracy"] = pair_accuracy(f_val.cpu().numpy(), val[2].cpu().numpy(), *val_pairs)  # type: ignore[misc]
+        out["val_pair_accuracy"] = pair_accuracy(f_val.cpu().numpy(), val[2].cpu().numpy(), *val_pairs)
     return out

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 from core.config import non_negative
+from core.identity_fields import ALWAYS
 
 
 @dataclass(frozen=True)
@@ -14,7 +15,7 @@ class OracleConfig:
 
     SECTION: ClassVar[str] = "oracle"
 
-    weight: float = 0.1
+    weight: float = field(default=0.1, metadata=ALWAYS)
     """w in r = r_task + w * progress(s) (0.1: MVR's default weight, so it compares with MVR's shaping scale)."""
 
     def validate(self) -> None:

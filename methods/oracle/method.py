@@ -8,12 +8,11 @@ learning does not improve with it, no method that only recovers that signal can 
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from core.config import ConfigError
-from methods.base import RewardMethod, RewardShape
+from methods.base import RewardMethod, RewardShape, RunView
+from tasks.base import TaskSpec
 
 ORACLE_VARIANTS = ("sparse",)
 """sparse: the env's reward is the success flag, as MVR-Sparse's and TQC-Sparse's."""
@@ -24,9 +23,9 @@ class OracleProgress(RewardMethod):
 
     name = "oracle"
 
-    def __init__(self, cfg: Any, task: Any) -> None:
+    def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         super().__init__(cfg, task)
-        if getattr(task, "progress", None) is None:
+        if task.progress is None:
             raise ConfigError(f"method 'oracle' needs a task with a ground-truth progress (the CW10 tasks); "
                               f"{task.key} has none")
         self.progress = task.progress

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from core.config import MAX_BATCH, ConfigError, at_most, in_range, layer_widths, non_negative, positive
+from core.identity_fields import ALWAYS
 from methods.base import AgentSpec, check_frame_align
 from methods.state_fit import StateModelFit
 
@@ -19,34 +20,34 @@ class RoboclipConfig(StateModelFit):
 
     SECTION: ClassVar[str] = "roboclip"
 
-    weight: float = 1.0
+    weight: float = field(default=1.0, metadata=ALWAYS)
     """Multiplier of the end-of-episode similarity (1: unscaled, as RoboCLIP; the MVR paper gives no weight)."""
-    task_reward_scale: float = 1.0
+    task_reward_scale: float = field(default=1.0, metadata=ALWAYS)
     """Multiplier of r_task (1: task reward added, as the MVR paper ran both variants; 0: the repository's)."""
-    view: str = ""
+    view: str = field(default="", metadata=ALWAYS)
     """Camera view to film (empty: the task's single view, cam_default for humanoid, corner2 for CW10)."""
-    pixels: str = "auto"
+    pixels: str = field(default="auto", metadata=ALWAYS)
     """S3D's input range: auto (original on MetaWorld: raw 0-255, as RoboCLIP's metaworld_envs.py; else unit), unit
     ([0, 1], S3D's README and RoboCLIP's kitchen wrapper) or raw (0-255); S3D backbones only."""
-    frame_align: str = "start"
+    frame_align: str = field(default="start", metadata=ALWAYS)
     """Frames of the episode clip: start of each bin (the repository keeps every 4th frame from 0), middle or center."""
-    render_every: int = 1
+    render_every: int = field(default=1, metadata=ALWAYS)
     """Film one of every this many episodes (1: all, exact rewards); others get the state model's prediction."""
-    model_stride: int = 8
+    model_stride: int = field(default=8, metadata=ALWAYS)
     """Every this many states of a filmed episode enter the state model's dataset (render_every > 1 only)."""
-    min_episodes: int = 4
+    min_episodes: int = field(default=4, metadata=ALWAYS)
     """Filmed episodes the dataset must hold before the first fit."""
-    ppo_n_steps: int = 128
+    ppo_n_steps: int = field(default=128, metadata=ALWAYS)
     """original (which trains SB3 PPO, not agent.name): PPO steps per env per rollout (the repository's n_steps)."""
-    ppo_batch_size: int = 0
+    ppo_batch_size: int = field(default=0, metadata=ALWAYS)
     """original: PPO minibatch size (0: n_steps * n_envs, one minibatch per rollout, as the repository)."""
-    ppo_n_epochs: int = 1
+    ppo_n_epochs: int = field(default=1, metadata=ALWAYS)
     """original: PPO epochs per rollout (the repository's)."""
-    ppo_ent_coef: float = 0.5
+    ppo_ent_coef: float = field(default=0.5, metadata=ALWAYS)
     """original: PPO entropy coefficient (the repository's)."""
-    ppo_learning_rate: float = 3e-4
+    ppo_learning_rate: float = field(default=3e-4, metadata=ALWAYS)
     """original: PPO learning rate (SB3's default, which the repository keeps)."""
-    ppo_net_arch: tuple[int, ...] = (64, 64)
+    ppo_net_arch: tuple[int, ...] = field(default=(64, 64), metadata=ALWAYS)
     """original: PPO policy and value hidden widths (SB3's default MlpPolicy)."""
 
     def validate(self) -> None:

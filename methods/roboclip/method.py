@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 from core.stats import pearson
-from methods.base import Episode, Filming, RewardMethod, RewardShape, Segment, UpdateReport
+from methods.base import Episode, Filming, RewardMethod, RewardShape, RunView, Segment, UpdateReport
 from methods.common import (
     NumpyMLP,
     RegressionData,
@@ -44,12 +44,13 @@ from methods.common import (
     single_view,
     torch_state,
 )
+from tasks.base import TaskSpec
 
 ADAPTED_BACKBONE = "viclip-l"
 ORIGINAL_BACKBONE = "s3d-howto100m"
 
 
-def roboclip_backbone_options(original: bool, backbone: str, pixels: str, task: Any) -> dict[str, Any]:
+def roboclip_backbone_options(original: bool, backbone: str, pixels: str, task: TaskSpec) -> dict[str, Any]:
     """S3D options: the repository's raw dot product (original) and input range (``roboclip.pixels``)."""
     if backbone != ORIGINAL_BACKBONE:
         if pixels != "auto":
@@ -68,7 +69,7 @@ class RoboClip(RewardMethod):
 
     name = "roboclip"
 
-    def __init__(self, cfg: Any, task: Any) -> None:
+    def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         super().__init__(cfg, task)
         r = self.config
         self.original = (cfg.variant or "adapted") == "original"

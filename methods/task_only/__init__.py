@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
-from methods.base import RewardMethod, RewardShape
+from methods.base import RewardMethod, RewardShape, RunView
+from tasks.base import TaskSpec
 
 
 class TaskOnly(RewardMethod):
@@ -14,7 +13,7 @@ class TaskOnly(RewardMethod):
 
     name = "task-only"
 
-    def __init__(self, cfg: Any, task: Any) -> None:
+    def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         super().__init__(cfg, task)
         self.shape = RewardShape(sparse_task_reward=cfg.variant == "sparse")
 

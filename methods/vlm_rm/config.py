@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 from core.config import in_range, non_negative, positive
+from core.identity_fields import ALWAYS, since
 from methods.state_fit import StateModelFit
 
 VLM_RM_VARIANTS = ("vlm-only",)
@@ -17,28 +18,26 @@ class VlmRmConfig(StateModelFit):
     """VLM-RM (Rocamonde et al.) as the MVR paper ran it: CLIP rewards fitted by a state model, on TQC."""
 
     SECTION: ClassVar[str] = "vlm_rm"
-    IDENTITY_DEFAULTS: ClassVar[dict[str, object]] = {"standardize_targets": False}
-    """Fields that enter a run's id only away from these values (the behaviour before they existed)."""
 
-    weight: float = 1.0
+    weight: float = field(default=1.0, metadata=ALWAYS)
     """w in r = r_task + w * f_VLM-RM(s): 1, as MVR's code adds its fitted CLIP score unscaled
     (``reward_models/per_step_fitting_base_model.py``); a real CLIP cosine spreads a few hundredths, so MVR's 0.1
     would leave a few thousandths a step."""
-    alpha: float = 0.5
+    alpha: float = field(default=0.5, metadata=ALWAYS)
     """Goal-baseline regularisation alpha in [0, 1] (0: the plain CLIP cosine; 0.5 in the VLM-RM repository)."""
-    target_prompts: str = ""
+    target_prompts: str = field(default="", metadata=ALWAYS)
     """Target prompts separated by '|' (empty: the task's prompt)."""
-    baseline_prompts: str = ""
+    baseline_prompts: str = field(default="", metadata=ALWAYS)
     """Baseline prompts separated by '|' (empty: the suite's, 'a humanoid robot' or 'a robot gripper')."""
-    view: str = ""
+    view: str = field(default="", metadata=ALWAYS)
     """Camera view to film (empty: the task's single view, cam_default for humanoid, corner2 for CW10)."""
-    render_every: int = 9
+    render_every: int = field(default=9, metadata=ALWAYS)
     """Film one of every this many finished episodes (MVR's T_render)."""
-    frame_stride: int = 8
+    frame_stride: int = field(default=8, metadata=ALWAYS)
     """Steps between the filmed frames of an episode (8: MVR's budget of 8 frames per 64 steps)."""
-    min_frames: int = 16
+    min_frames: int = field(default=16, metadata=ALWAYS)
     """Frames the dataset must hold before the first fit."""
-    standardize_targets: bool = True
+    standardize_targets: bool = field(default=True, metadata=since(False))
     """Fit f to the scores' z-scores and map back (f stays in score units): at a real CLIP's range (cosines a few
     hundredths apart) a raw MSE fit stops once it has the mean; False: the raw fit (the harness before 2026-12-21)."""
 

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from core.stats import pearson
-from methods.base import Episode, Filming, RewardMethod, RewardShape, Segment, TextEncoder, UpdateReport
+from methods.base import Episode, Filming, RewardMethod, RewardShape, RunView, Segment, TextEncoder, UpdateReport
 from methods.common import (
     NumpyMLP,
     RegressionData,
@@ -31,6 +31,7 @@ from methods.common import (
     torch_state,
 )
 from methods.vlm_rm.reward import GoalBaselineReward
+from tasks.base import TaskSpec
 
 DEFAULT_BACKBONE = "clip:ViT-H-14/laion2b_s32b_b79k"
 BASELINE_PROMPTS = {"humanoid": "a humanoid robot", "cw10": "a robot gripper"}
@@ -42,7 +43,7 @@ class VlmRm(RewardMethod):
 
     name = "vlm-rm"
 
-    def __init__(self, cfg: Any, task: Any) -> None:
+    def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         super().__init__(cfg, task)
         c = self.config
         self.view = single_view(task, c.view)

@@ -97,7 +97,7 @@ def build_agent(cfg: AgentConfig, env: Any, seed: int, total_steps: int, n_envs:
         policy_kwargs["n_quantiles"] = cfg.n_quantiles
     if cfg.backend not in kind.backends:
         raise ValueError(f"agent.name={cfg.name} needs agent.backend={' or '.join(kind.backends)}")
-    algo = kind.algorithm(cfg.backend)
+    algo: Any = kind.algorithm(cfg.backend)  # an SB3/SBX algorithm class
     if cfg.backend == "sbx":
         policy: Any = harness_class(HarnessPolicy, algo.policy_aliases[kind.policy])
         kwargs["policy_delay"] = cfg.policy_delay

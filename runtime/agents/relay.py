@@ -30,6 +30,9 @@ class RelayAgent:
     """The second agent a `RelaySpec` asks for: acts for the envs ``spec.acting`` names, learns from a view of
     the main agent's buffer with ``spec.batch_reward``, at the main agent's cadence while ``spec.active()``."""
 
+    main: Any
+    """The main agent: an SB3 or SBX off-policy algorithm with the `HarnessAgent` mixin."""
+
     def __init__(self, main: Any, cfg: AgentConfig, spec: RelaySpec, total_steps: int, n_envs: int) -> None:
         from stable_baselines3.common.logger import Logger
 
@@ -43,11 +46,12 @@ class RelayAgent:
         if relay_cfg.normalize_obs and obs_normalizer(main) is None:
             raise ValueError("the relay agent normalises observations (agent.normalize_obs) but the main agent does "
                              "not: they would see different states")
-        self.agent = build_agent(relay_cfg, main.get_env(), spec.seed, total_steps, n_envs,
+        self.agent = build_agent(relay_cfg, self.main.get_env(), spec.seed, total_steps, n_envs,
                                  obs_norm=obs_normalizer(main))
         self.agent.set_logger(Logger(folder=None, output_formats=[]))
         # one buffer, own reward (and the main agent's statistics when the relay normalises too)
-        self.agent.replay_buffer = main.replay_buffer.view(spec.batch_reward, spec.seed, obs_normalizer(self.agent))
+        self.agent.replay_buffer = self.main.replay_buffer.view(spec.batch_reward, spec.seed,
+                                                                obs_normalizer(self.agent))
         self.noise_rng = np.random.default_rng([spec.seed, 0x52454C])
         main.action_hook = self._hook
 

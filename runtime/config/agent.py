@@ -4,10 +4,11 @@ all derived from the agent registry (runtime/agent_kinds.py)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
 
 from core.config import MAX_BATCH, MAX_SIZE, ConfigError, at_most, in_range, layer_widths, positive
+from core.identity_fields import ALWAYS, since
 from runtime.agent_kinds import AGENTS, agent_names, agent_presets
 from runtime.config.sections import MAX_STEPS
 
@@ -22,56 +23,57 @@ class AgentConfig:
 
     SECTION: ClassVar[str] = "agent"
 
-    name: Literal[agent_names()] = "tqc"  # the registry's names when the type is first resolved (core.config)
+    # the registry's names when the type is first resolved (core.config)
+    name: Literal[agent_names()] = field(default="tqc", metadata=ALWAYS)  # type: ignore[valid-type]
     """Algorithm: TQC (the paper's), SAC, their SimBa-network versions, CrossQ or CrossQ with SimBa networks
     (``harness list agents``); a name other than tqc/sac starts from its published settings (AGENT_PRESETS)."""
-    backend: Literal["sbx", "sb3"] = "sbx"
+    backend: Literal["sbx", "sb3"] = field(default="sbx", metadata=ALWAYS)
     """Implementation: SBX (JAX, the paper's) or SB3/sb3-contrib (PyTorch; tqc and sac only)."""
-    learning_rate_start: float = 6e-4
+    learning_rate_start: float = field(default=6e-4, metadata=ALWAYS)
     """Learning rate at the first step; decays linearly to ``learning_rate_end`` (SimBa: 1e-4 constant, Lee et al.
     2024; CrossQ: 1e-3 constant, Bhatt et al. 2024)."""
-    learning_rate_end: float = 5e-5
+    learning_rate_end: float = field(default=5e-5, metadata=ALWAYS)
     """Learning rate at the last step of the run (crossq agents: must equal ``learning_rate_start``)."""
-    batch_size: int = 256
+    batch_size: int = field(default=256, metadata=ALWAYS)
     """Transitions per gradient step (SimBa and CrossQ use 256 too)."""
-    buffer_size: int = 1_000_000
+    buffer_size: int = field(default=1_000_000, metadata=ALWAYS)
     """Replay buffer capacity in transitions (all envs together)."""
-    train_every: int = 16
+    train_every: int = field(default=16, metadata=ALWAYS)
     """Environment transitions (all envs together) between training phases; a multiple of n_envs."""
-    gradient_steps: int = 16
+    gradient_steps: int = field(default=16, metadata=ALWAYS)
     """Gradient steps per training phase (simba agents: 32, SimBa's 2 updates per transition)."""
-    tau: float = 0.01
+    tau: float = field(default=0.01, metadata=ALWAYS)
     """Polyak coefficient of the target networks (simba agents: 0.005, SimBa; crossq agents have none)."""
-    gamma: float = 0.99
+    gamma: float = field(default=0.99, metadata=ALWAYS)
     """Discount factor."""
-    use_sde: bool = True
+    use_sde: bool = field(default=True, metadata=ALWAYS)
     """Generalised state-dependent exploration (gSDE; off for the simba and crossq agents, as in their papers)."""
-    sde_sample_freq: int = 4
+    sde_sample_freq: int = field(default=4, metadata=ALWAYS)
     """Vector-env steps between gSDE noise resamples (SB3 semantics)."""
-    n_quantiles: int = 50
+    n_quantiles: int = field(default=50, metadata=ALWAYS)
     """TQC quantiles per critic network."""
-    top_quantiles_to_drop_per_net: int = 5
+    top_quantiles_to_drop_per_net: int = field(default=5, metadata=ALWAYS)
     """TQC quantiles dropped per network when forming the target."""
-    net_arch: tuple[int, ...] = (256, 256, 256)
+    net_arch: tuple[int, ...] = field(default=(256, 256, 256), metadata=ALWAYS)
     """Hidden layer widths of the actor, and of the critics unless ``critic_net_arch`` is set; simba agents: one
     residual block per entry (SBX's SimbaResidualBlock, inner width 4x; SimBa's actor: 128, one block)."""
-    critic_net_arch: tuple[int, ...] = ()
+    critic_net_arch: tuple[int, ...] = field(default=(), metadata=since(()))
     """Hidden widths of each critic; empty: ``net_arch`` (SimBa: 512,512, two blocks of 512, Lee et al. 2024;
     CrossQ: 2048,2048, Bhatt et al. 2024, where SBX's default is 1024,1024)."""
-    learning_starts: int = 10_000
+    learning_starts: int = field(default=10_000, metadata=ALWAYS)
     """Transitions collected with random actions before training starts (SimBa and CrossQ: 5000)."""
-    ent_coef: str = "auto"
+    ent_coef: str = field(default="auto", metadata=ALWAYS)
     """Entropy coefficient: ``auto`` (learned from 1), ``auto_<init>`` (learned from init; SimBa: auto_0.01) or a
     float as a string, e.g. ``0.1``."""
-    target_entropy_scale: float = 1.0
+    target_entropy_scale: float = field(default=1.0, metadata=since(1.0))
     """Target entropy of the learned coefficient = -scale * action dimension (SAC's heuristic: 1; SimBa: 0.5)."""
-    weight_decay: float = 0.0
+    weight_decay: float = field(default=0.0, metadata=since(0.0))
     """Decoupled weight decay (AdamW) of actor and critic optimisers; 0: Adam, the paper's (SimBa: 1e-2)."""
-    adam_beta1: float = 0.9
+    adam_beta1: float = field(default=0.9, metadata=since(0.9))
     """Adam/AdamW beta1 of actor and critic optimisers (beta2 0.999; CrossQ: 0.5, Bhatt et al. 2024)."""
-    policy_delay: int = 1
+    policy_delay: int = field(default=1, metadata=since(1))
     """Critic updates per actor update (CrossQ: 3, Bhatt et al. 2024; SBX only)."""
-    normalize_obs: bool = False
+    normalize_obs: bool = field(default=False, metadata=since(False))
     """Normalise the networks' observations by running mean and variance of the stored ones (SimBa's RSNorm; the
     buffer, r_VLM and relabeling keep raw states; SBX only)."""
 

@@ -40,5 +40,6 @@ def check_devices(cfg: RunConfig) -> None:
 
     for f in fields(cfg):
         section = getattr(cfg, f.name)
-        if is_dataclass(section) and isinstance(getattr(section, "device", None), str):
-            check_device(f"{f.name}.device", section.device)
+        device = getattr(section, "device", None)
+        if is_dataclass(section) and isinstance(device, str):
+            check_device(f"{f.name}.device", device)

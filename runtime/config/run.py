@@ -8,6 +8,7 @@ from functools import cache
 from typing import Any, Literal
 
 from core.config import ConfigError, check_numbers, writable_dir
+from core.identity_fields import ALWAYS, NEVER, only_when, since
 from core.registry import UnknownNameError
 from methods import METHODS, MethodInfo
 from runtime.config.agent import AgentConfig
@@ -28,25 +29,25 @@ from runtime.config.sections import (
 class RunConfig:
     """One run: (suite, task, method, agent, seed, budget) and every knob of the harness."""
 
-    suite: str = "cw10"
+    suite: str = field(default="cw10", metadata=ALWAYS)
     """Task suite (``harness list suites``)."""
-    task: str = "window-close"
+    task: str = field(default="window-close", metadata=ALWAYS)
     """Task inside the suite (``harness list tasks``)."""
-    method: str = "task-only"
+    method: str = field(default="task-only", metadata=ALWAYS)
     """Reward method (``harness list methods``); its config section is added under its section name."""
-    variant: str | None = None
+    variant: str | None = field(default=None, metadata=ALWAYS)
     """Named variant of the method (an ablation, ``harness list variants``), stored in the run directory path."""
-    label: str | None = None
+    label: str | None = field(default=None, metadata=ALWAYS)
     """Sweep label (``w=0.5``, ``agent=sac``): names a swept config difference in the run path and reports."""
-    seed: int = 0
+    seed: int = field(default=0, metadata=ALWAYS)
     """Run seed: agent, training envs (seed + rank) and evaluation env (seed + eval.seed_offset)."""
-    steps: int | None = None
+    steps: int | None = field(default=None, metadata=ALWAYS)
     """Total environment steps; None takes the budget's value (paper: the task's paper budget)."""
-    budget: Literal["paper", "smoke", "custom"] = "paper"
+    budget: Literal["paper", "smoke", "custom"] = field(default="paper", metadata=ALWAYS)
     """``paper``: the task's paper budget; ``smoke``: a few thousand steps; ``custom``: ``steps`` given."""
-    out: str = "runs"
+    out: str = field(default="runs", metadata=NEVER)
     """Root directory of run directories."""
-    reward_from: str = ""
+    reward_from: str = field(default="", metadata=since(""))
     """A fitted reward to start from and keep (``harness probe --save-reward DIR`` writes ``DIR/<suite>/<task>``):
     the method's state is loaded before training and never updated, so its reward acts from step 0 and nothing is
     refitted, filmed or relabeled (the oracle ladder's frozen arm). Empty: the method learns online."""
@@ -62,10 +63,11 @@ class RunConfig:
     """Rendering for VLM methods."""
     vlm: VlmConfig = field(default_factory=VlmConfig)
     """VLM backbone."""
-    obs: ObsConfig = field(default_factory=ObsConfig)
-    """The agent's observation (state, or state + frozen image embedding)."""
-    log: LogConfig = field(default_factory=LogConfig)
-    """Logging."""
+    obs: ObsConfig = field(default_factory=ObsConfig, metadata=only_when("obs.visual"))
+    """The agent's observation (state, or state + frozen image embedding); in a run's identity only with
+    ``obs.visual`` set."""
+    log: LogConfig = field(default_factory=LogConfig, metadata=NEVER)
+    """Logging (never in a run's identity)."""
 
     @property
     def method_info(self) -> MethodInfo:

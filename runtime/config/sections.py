@@ -4,10 +4,11 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 from core.config import ConfigError, at_most, device_name, non_negative, positive, positive_number
+from core.identity_fields import ALWAYS, NEVER, since
 from core.registry import UnknownNameError
 
 MAX_STEPS = 10**9
@@ -22,13 +23,13 @@ class EnvConfig:
 
     SECTION: ClassVar[str] = "env"
 
-    n_envs: int = 8
+    n_envs: int = field(default=8, metadata=ALWAYS)
     """Parallel environments (in-process vector env; seeds seed + rank)."""
-    h1_model: Literal["humanoidbench", "menagerie"] = "humanoidbench"
+    h1_model: Literal["humanoidbench", "menagerie"] = field(default="humanoidbench", metadata=ALWAYS)
     """Humanoid suite's H1 collision model: ``humanoidbench`` (HumanoidBench's h1_pos: mesh-hull contacts, its
     ankle mesh and inertia) or ``menagerie`` (today's MuJoCo Menagerie unitree_h1); recorded in the env version.
     Other suites ignore it."""
-    h1_ankle_mesh: str = ""
+    h1_ankle_mesh: str = field(default="", metadata=NEVER)
     """Explicit path of HumanoidBench's ankle mesh (asset ``humanoidbench/h1_ankle_link.stl``, sha256 checked);
     empty: ``$MVR_HARNESS_ASSETS``, then the copy shipped with the package, then the cache. Not part of a run's
     identity."""
@@ -44,13 +45,13 @@ class EvalConfig:
 
     SECTION: ClassVar[str] = "eval"
 
-    every: int = 100_000
+    every: int = field(default=100_000, metadata=ALWAYS)
     """Environment steps between evaluations (a final one is added at the end)."""
-    episodes: int = 10
+    episodes: int = field(default=10, metadata=ALWAYS)
     """Episodes per evaluation."""
-    deterministic: bool = True
+    deterministic: bool = field(default=True, metadata=ALWAYS)
     """Use the policy's mean action."""
-    seed_offset: int = 1_000_000
+    seed_offset: int = field(default=1_000_000, metadata=ALWAYS)
     """Evaluation env seed = run seed + this (disjoint from the training envs' seeds)."""
 
     def validate(self) -> None:
@@ -67,9 +68,9 @@ class CheckpointConfig:
 
     SECTION: ClassVar[str] = "checkpoint"
 
-    every: int = 100_000
+    every: int = field(default=100_000, metadata=ALWAYS)
     """Environment steps between checkpoints (one is also written at the end)."""
-    save_buffer: bool = True
+    save_buffer: bool = field(default=True, metadata=ALWAYS)
     """Include the replay buffer (needed for exact resume; large for paper-scale runs)."""
 
     def validate(self) -> None:
@@ -83,13 +84,13 @@ class RenderConfig:
 
     SECTION: ClassVar[str] = "render"
 
-    width: int = 224
+    width: int = field(default=224, metadata=ALWAYS)
     """Image width in pixels."""
-    height: int = 224
+    height: int = field(default=224, metadata=ALWAYS)
     """Image height in pixels."""
-    visual: Literal["fast", "default"] = "fast"
+    visual: Literal["fast", "default"] = field(default="fast", metadata=ALWAYS)
     """MuJoCo visual preset: ``fast`` (no shadows/reflections/multisampling) or ``default``."""
-    record: bool = False
+    record: bool = field(default=False, metadata=ALWAYS)
     """Write each rendered episode to ``<run>/recordings/*.mcap`` (frames per view, states, scores)."""
 
     def validate(self) -> None:
@@ -98,6 +99,8 @@ class RenderConfig:
 
 
 SYNTHETIC_PROGRESS = ("task", "null")
+SYNTHETIC_ONLY = ("vlm.backbone", "synthetic")
+"""The condition of the synthetic backbone's later options: they enter a run's identity only on synthetic runs."""
 
 
 @dataclass(frozen=True)
@@ -106,27 +109,27 @@ class VlmConfig:
 
     SECTION: ClassVar[str] = "vlm"
 
-    backbone: str | None = None
+    backbone: str | None = field(default=None, metadata=ALWAYS)
     """Backbone name (``harness list backbones``); None uses the method's default."""
-    device: str = "auto"
+    device: str = field(default="auto", metadata=ALWAYS)
     """Torch device for the backbone: ``auto`` (cuda if available), ``cpu``, ``cuda`` or ``cuda:N``."""
-    batch_size: int = 32
+    batch_size: int = field(default=32, metadata=ALWAYS)
     """Clips per encoding batch."""
-    weights: str | None = None
+    weights: str | None = field(default=None, metadata=ALWAYS)
     """Explicit weights file; else the environment variable, then the cache."""
-    synthetic_bias: str = ""
+    synthetic_bias: str = field(default="", metadata=ALWAYS)
     """Synthetic backbone only: per-view score bias in score (cosine) units, e.g. ``az000=0.012,az180=-0.004``."""
-    synthetic_noise: float = 0.0
+    synthetic_noise: float = field(default=0.0, metadata=ALWAYS)
     """Synthetic backbone only: standard deviation of the Gaussian score noise, in score units."""
-    synthetic_offset: float = 0.20
+    synthetic_offset: float = field(default=0.20, metadata=since(0.0, when=SYNTHETIC_ONLY))
     """Synthetic backbone only: the score of no progress (0.20: a real video-text cosine; 0: the 0..1 instrument)."""
-    synthetic_span: float = 0.04
+    synthetic_span: float = field(default=0.04, metadata=since(1.0, when=SYNTHETIC_ONLY))
     """Synthetic backbone only: the score full progress adds (0.04: a real VLM's few hundredths; 1: the 0..1
     instrument)."""
-    synthetic_clip_angle: float = 90.0
+    synthetic_clip_angle: float = field(default=90.0, metadata=since(0.0, when=SYNTHETIC_ONLY))
     """Synthetic backbone only: degrees its clip embeddings turn from no to full progress, orthogonally to the
     text, so clip-to-clip cosines follow content as a real VLM's do (0: the 0..1 instrument's embedding)."""
-    synthetic_progress: str = "task"
+    synthetic_progress: str = field(default="task", metadata=ALWAYS)
     """Synthetic backbone only: ``task`` (the task's ground-truth progress, CW10's oracle) or ``null`` (U(0, 1)
     per segment, independent of the states: a VLM that knows nothing)."""
 
@@ -177,17 +180,17 @@ class ObsConfig:
 
     SECTION: ClassVar[str] = "obs"
 
-    visual: str = ""
+    visual: str = field(default="", metadata=ALWAYS)
     """``<encoder>[:view]``: render the view (default: the rig's ``obs`` view, CW10 ``corner2``) every env step
     and append the encoder's embedding to the state (``harness list encoders``: test, r3m-18/34/50,
     clip:<model>/<tag>); empty: state only. Reward models keep seeing the state part only."""
-    weights: str | None = None
+    weights: str | None = field(default=None, metadata=ALWAYS)
     """Explicit weights file of the encoder; else its environment variable, then the cache."""
-    device: str = "auto"
+    device: str = field(default="auto", metadata=ALWAYS)
     """Torch device of the encoder: ``auto`` (cuda if available), ``cpu``, ``cuda`` or ``cuda:N``."""
-    width: int = 224
+    width: int = field(default=224, metadata=ALWAYS)
     """Rendered frame width in pixels (R3M's input is 224; other sizes are resized by the encoder)."""
-    height: int = 224
+    height: int = field(default=224, metadata=ALWAYS)
     """Rendered frame height in pixels."""
 
     def validate(self) -> None:

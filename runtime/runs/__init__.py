@@ -24,15 +24,7 @@ from runtime.runs.checkpoints import (
     write_failure,
 )
 from runtime.runs.errors import CheckpointDamaged, RunDirError, RunWriteError
-from runtime.runs.identity import (
-    BACKBONE_KEYS,
-    IDENTITY_DEFAULTS,
-    NON_IDENTITY_KEYS,
-    SWITCHED_SECTIONS,
-    config_digest,
-    identity,
-    json_digest,
-)
+from runtime.runs.identity import config_digest, identity, json_digest, run_identity_rules
 from runtime.runs.io import atomic_write_bytes, atomic_write_json, atomic_write_text, read_json
 from runtime.runs.lock import RunLocked, lock_holder, run_lock
 from runtime.runs.names import LABEL_SEP, column_name, run_dir
@@ -41,12 +33,11 @@ from runtime.runs.rundir import RunDir
 from runtime.runs.tables import read_table
 
 __all__ = [
-    "BACKBONE_KEYS",
-    "CHECKPOINT_DIRS", "CHECKPOINT_INVARIANT", "DAMAGED_PREFIX", "EVAL_COLUMNS", "IDENTITY_DEFAULTS", "LABEL_SEP",
-    "LOCK_FILE", "META_SCHEMA", "NON_IDENTITY_KEYS", "SWITCHED_SECTIONS", "TMP_PREFIX", "TRASH_PREFIX",
+    "CHECKPOINT_DIRS", "CHECKPOINT_INVARIANT", "DAMAGED_PREFIX", "EVAL_COLUMNS", "LABEL_SEP", "LOCK_FILE",
+    "META_SCHEMA", "TMP_PREFIX", "TRASH_PREFIX",
     "CheckpointDamaged", "CheckpointScan", "CheckpointWriter", "RunDir", "RunDirError", "RunLocked", "RunWriteError",
     "atomic_write_bytes", "atomic_write_json", "atomic_write_text", "clean_stale_tmp", "column_name",
     "config_digest", "git_commit", "identity", "json_digest", "latest_checkpoint", "lock_holder", "method_meta",
-    "package_versions", "read_json", "read_table", "run_dir", "run_lock", "run_meta", "scan_checkpoints",
-    "select_checkpoint", "settle_checkpoints", "task_meta", "verify_checkpoint", "write_failure",
+    "package_versions", "read_json", "read_table", "run_dir", "run_identity_rules", "run_lock", "run_meta",
+    "scan_checkpoints", "select_checkpoint", "settle_checkpoints", "task_meta", "verify_checkpoint", "write_failure",
 ]

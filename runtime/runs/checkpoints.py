@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from core.fetch import sha256_file
-from core.run_format import CHECKPOINT_DIRS, DAMAGED_PREFIX, TMP_PREFIX, TRASH_PREFIX
+from core.run_format import CHECKPOINT_DIRS, CHECKPOINT_STATE, DAMAGED_PREFIX, TMP_PREFIX, TRASH_PREFIX
 from runtime.runs.errors import CheckpointDamaged, RunDirError, RunWriteError
 from runtime.runs.identity import json_digest
 from runtime.runs.io import _UMASK, atomic_write_json
@@ -102,7 +102,7 @@ class CheckpointWriter:
                  for p in sorted(self.tmp.iterdir()) if p.is_file()}
         state = {**state, "files": files}
         state["digest"] = json_digest(state)
-        atomic_write_json(self.tmp / "state.json", state)
+        atomic_write_json(self.tmp / CHECKPOINT_STATE, state)
         self.complete = True
         _swap_in(self.run, self.tmp, self.log, verified=False)
 
@@ -119,7 +119,7 @@ def verify_checkpoint(ckpt: Path) -> dict[str, Any]:
     if not ckpt.is_dir():
         raise CheckpointDamaged(f"{ckpt.name} is not a folder")
     try:
-        state = json.loads((ckpt / "state.json").read_text())
+        state = json.loads((ckpt / CHECKPOINT_STATE).read_text())
     except FileNotFoundError:
         raise CheckpointDamaged(f"{where} is missing") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
@@ -154,7 +154,7 @@ class CheckpointScan:
 def scan_checkpoints(run: RunDir) -> CheckpointScan:
     """Verify ``checkpoint/``, ``checkpoint.prev/`` and every complete temp folder (a swap cut short); reads only."""
     candidates = [run.path / name for name in CHECKPOINT_DIRS if _exists(run.path / name)]
-    candidates += sorted(p for p in run.path.glob(f"{TMP_PREFIX}*") if (p / "state.json").is_file())
+    candidates += sorted(p for p in run.path.glob(f"{TMP_PREFIX}*") if (p / CHECKPOINT_STATE).is_file())
     intact, damaged = [], []
     for ckpt in candidates:
         try:
@@ -271,7 +271,7 @@ def write_failure(run: RunDir, err: OSError, checkpoint_step: int | None = None)
 def latest_checkpoint(run: RunDir) -> Path | None:
     """The newest checkpoint folder with a state.json (unverified: for status displays)."""
     for name in CHECKPOINT_DIRS:
-        if (run.path / name / "state.json").is_file():
+        if (run.path / name / CHECKPOINT_STATE).is_file():
             return run.path / name
     return None
 
@@ -280,7 +280,7 @@ def clean_stale_tmp(run: RunDir) -> None:
     """Remove what a killed process left that is no checkpoint: half-written temp folders (no state.json; a complete
     one is a candidate, see `settle_checkpoints`), superseded folders being deleted, half-written files."""
     for p in run.path.glob(f"{TMP_PREFIX}*"):
-        if not (p / "state.json").is_file():
+        if not (p / CHECKPOINT_STATE).is_file():
             shutil.rmtree(p, ignore_errors=True)
     for p in run.path.glob(f"{TRASH_PREFIX}*"):
         shutil.rmtree(p, ignore_errors=True) if p.is_dir() and not p.is_symlink() else p.unlink(missing_ok=True)

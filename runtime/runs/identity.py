@@ -1,37 +1,19 @@
-"""A run's identity: the config keys that make it what it is, and their digest (checked on every resume)."""
+"""A run's identity: the config keys that make it what it is, and their digest (checked on every resume).
+
+Whether and when a key enters is declared on its config field (`core.identity_fields`: ``ALWAYS``, ``NEVER``,
+``since(value)``, ``only_when(key)``); a field without a declaration enters only away from its default.
+"""
 
 from __future__ import annotations
 
 import hashlib
 import json
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from runtime.config import flatten, to_dict
+from core.identity_fields import IdentityRules, identity_rules
+from core.registry import UnknownNameError
+from runtime.config import RunConfig, config_class, flatten, to_dict
 from runtime.runs.io import _json_default
-
-if TYPE_CHECKING:
-    from runtime.config import RunConfig
-
-# Keys that may differ between the stored config and a rerun without it being a different run.
-NON_IDENTITY_KEYS = ("out", "log.", "env.h1_ankle_mesh")  # the mesh path: its sha256 is checked
-IDENTITY_DEFAULTS: dict[str, Any] = {
-    "agent.critic_net_arch": [], "agent.target_entropy_scale": 1.0, "agent.weight_decay": 0.0,
-    "agent.adam_beta1": 0.9, "agent.policy_delay": 1, "agent.normalize_obs": False,
-    # the instrument's units before they were options (scores 0..1)
-    "vlm.synthetic_offset": 0.0, "vlm.synthetic_span": 1.0, "vlm.synthetic_clip_angle": 0.0,
-    "reward_from": "",  # a reward learned online, as before the option
-}
-"""Keys that enter a run's identity only away from these values: a new option listed here with its default (the
-behaviour without it) leaves the ids, checkpoints and directories of existing runs unchanged while it is at that
-default. A method's config section declares its own in an ``IDENTITY_DEFAULTS`` class variable (field -> value),
-which `identity` adds for runs of that method."""
-
-
-BACKBONE_KEYS: dict[str, str] = {
-    "vlm.synthetic_offset": "synthetic", "vlm.synthetic_span": "synthetic", "vlm.synthetic_clip_angle": "synthetic",
-}
-"""Keys that enter a run's identity only when ``vlm.backbone`` is the named backbone (its own options): a new option
-of one backbone leaves the ids of runs on other backbones unchanged."""
 
 
 def json_digest(obj: Any) -> str:
@@ -40,35 +22,22 @@ def json_digest(obj: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-SWITCHED_SECTIONS = {"obs.": "obs.visual"}
-"""Sections (key prefix -> their switch) that enter a run's identity only when their switch is on (non-empty): a
-state-observation run's id (and checkpoint digest) is the same with or without the ``obs`` section in its config."""
-
-
-def method_identity_defaults(method: object) -> dict[str, Any]:
-    """The ``IDENTITY_DEFAULTS`` the run's method section declares, as dotted keys ({} for none or unknown)."""
-    from core.registry import UnknownNameError
-    from methods import METHODS
-
+def run_identity_rules(method: object) -> IdentityRules:
+    """The identity rule of every key of a run of ``method``: RunConfig's fields and its method section's (for an
+    unknown method RunConfig's alone; a key no field holds enters at every value, as before its rule existed)."""
+    cls: type = RunConfig
     try:
-        info = METHODS.info(str(method))
+        cls = config_class(str(method))
     except UnknownNameError:
-        return {}
-    declared = getattr(info.config, "IDENTITY_DEFAULTS", {}) if info.config is not None else {}
-    return {f"{info.section}.{k}": v for k, v in declared.items()}
+        pass
+    return identity_rules(cls)
 
 
 def identity(cfg_dict: dict[str, Any]) -> dict[str, Any]:
-    """The config keys that make a run what it is, flattened: ``out`` and logging settings excluded, as are
-    `IDENTITY_DEFAULTS` (and the method section's own) at their values, `SWITCHED_SECTIONS` whose switch is off and
-    `BACKBONE_KEYS` of a backbone the run does not use."""
+    """The config keys that make a run what it is, flattened and sorted: each key that its field's declared rule
+    admits at its value (``out`` and ``log.*`` never, ``obs.*`` only with ``obs.visual`` set, ...)."""
     flat = flatten(cfg_dict)
-    defaults = {**IDENTITY_DEFAULTS, **method_identity_defaults(flat.get("method", ""))}
-    off = [prefix for prefix, switch in SWITCHED_SECTIONS.items() if not flat.get(switch)]
-    skip = (*NON_IDENTITY_KEYS, *off)
-    return {k: v for k, v in sorted(flat.items()) if not any(k == p or k.startswith(p) for p in skip)
-            and not (k in defaults and v == defaults[k])
-            and not (k in BACKBONE_KEYS and flat.get("vlm.backbone") != BACKBONE_KEYS[k])}
+    return run_identity_rules(flat.get("method", "")).select(flat)
 
 
 def config_digest(cfg: RunConfig | dict[str, Any]) -> str:

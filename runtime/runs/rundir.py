@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from core.run_format import (
     CHECKPOINT_DIRS,
+    CHECKPOINT_STATE,
     CONFIG_FILE,
     EVAL_COLUMNS,
     EVAL_FILE,
@@ -62,8 +63,8 @@ class RunDir:
 
     def has_checkpoint(self) -> bool:
         """Whether a checkpoint folder (or a complete temp one, a swap cut short) holds a state.json (unverified)."""
-        return any((self.path / name / "state.json").is_file() for name in CHECKPOINT_DIRS) or any(
-            (p / "state.json").is_file() for p in self.path.glob(f"{TMP_PREFIX}*"))
+        return any((self.path / name / CHECKPOINT_STATE).is_file() for name in CHECKPOINT_DIRS) or any(
+            (p / CHECKPOINT_STATE).is_file() for p in self.path.glob(f"{TMP_PREFIX}*"))
 
     def check_same_config(self, cfg: RunConfig) -> None:
         """Fail when the directory holds a run of a different config (so results never mix)."""

@@ -110,7 +110,7 @@ class H1Env(gym.Env[np.ndarray, np.ndarray]):
         truncated = self._steps >= self.episode_steps
         return self._obs(), float(info["reward"]), terminated, truncated, info
 
-    def render(self) -> np.ndarray | None:  # type: ignore[override]
+    def render(self) -> np.ndarray | None:
         """The ``render_view`` of the current state as uint8[H, W, 3] (``render_mode='rgb_array'``), else None."""
         if self.render_mode is None:
             return None

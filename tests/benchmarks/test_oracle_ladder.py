@@ -1,4 +1,4 @@
-"""benchmarks/oracle_ladder.py and ladder_analysis.py: finding every arm's runs (the method's own runs too), success
+"""benchmarks/oracle_ladder.py and reports/ladder.py: finding every arm's runs (the method's own runs too), success
 curves (IQM with 95 % bootstrap intervals), the arms, the contrasts, the refit measurements, the recorded runs, and
 the sweep command it runs."""
 
@@ -30,22 +30,30 @@ def ladder() -> Any:
     return _benchmark("oracle_ladder")
 
 
-def _run(root: Path, rel: str, successes: list[float]) -> None:
-    run = root / "cw10" / rel
-    run.mkdir(parents=True)
-    rows = [f"{10_000 * (i + 1)},{s}" for i, s in enumerate(successes)]
-    (run / "eval.csv").write_text("step,success_rate\n" + "\n".join(rows) + "\n")
+def _run(root: Path, rel: str, successes: list[float]) -> Path:
+    """A run directory as training writes it (`tests.reports.test_report.make_run`), ``method[/variant[+label]]``."""
+    from tests.reports.test_report import make_run
+
+    task, method, *rest = rel.split("/")
+    column = rest[0] if len(rest) > 1 else None
+    variant, _, label = (column or "").partition("+")
+    evals = [(10_000 * (i + 1), 0.0, s) for i, s in enumerate(successes)]
+    return make_run(root, "cw10", task, method, int(rest[-1].removeprefix("seed")), 0.0, variant=variant or None,
+                    label=label or None, evals=evals, steps=10_000 * len(successes))
 
 
 def test_runs_of_a_method_itself_and_of_its_variants_are_both_found(ladder, tmp_path):
+    from reports.study_runs import column, study_runs
+
     _run(tmp_path, "window-close/task-only/seed0", [0.0, 0.5])        # A: the method itself has no variant folder
     _run(tmp_path, "window-close/task-only/seed1", [1.0, 1.0])
     _run(tmp_path, "window-close/task-only/sparse/seed0", [0.0, 0.0])  # B
     _run(tmp_path, "window-close/oracle/sparse+oracle.weight=1/seed0", [0.2, 0.4])  # C
     _run(tmp_path, "window-close/mvr/sparse+vlm=null/seed0", [0.0, 0.1])  # E
-    found = {(t, m, v) for t, m, v, _ in ladder.run_dirs(str(tmp_path), "eval.csv")}
+    found = {(r.task, r.method, column(r)) for r in study_runs(tmp_path)}
     assert found == {("window-close", "task-only", "-"), ("window-close", "task-only", "sparse"),
                      ("window-close", "oracle", "sparse+oracle.weight=1"), ("window-close", "mvr", "sparse+vlm=null")}
+    assert study_runs(tmp_path / "nothing") == []
     table, rows = ladder.curves(str(tmp_path))
     a = [r for r in rows if r["arm"] == "A"]
     assert [r["step"] for r in a] == [10_000, 20_000] and [r["seeds"] for r in a] == [2, 2]
@@ -77,7 +85,9 @@ def test_the_sweep_runs_the_ladder_grid_with_the_reduced_settings_and_the_filter
 
 @pytest.fixture(scope="module")
 def analysis() -> Any:
-    return _benchmark("ladder_analysis")
+    import reports.ladder
+
+    return reports.ladder
 
 
 def test_the_code_ladders_arms_come_from_method_and_column(analysis):
@@ -85,7 +95,7 @@ def test_the_code_ladders_arms_come_from_method_and_column(analysis):
              ("oracle", "sparse+w=1"): "C w=1", ("mvr", "sparse"): "D", ("mvr", "-"): "F",
              ("mvr", "sparse+vlm.synthetic_bias=az000=0.012"): "D-biased",
              ("mvr", "sparse+mvr.score_scale=1"): "D-paper", ("mvr", "sparse+vlm=null"): "E",
-             ("mvr", "sparse+reward_from=frozen-rewards-cw10-window-close"): "frozen"}
+             ("mvr", "sparse+reward_from=frozen-rewards-cw10-window-close"): "frozen", ("mvr", "sparse+w=1"): "D w=1"}
     assert {k: analysis.arm(*k) for k in cases} == cases
 
 
@@ -95,8 +105,7 @@ def test_the_grid_expands_to_the_issues_arms_and_seeds():
     from experiments.grids import GRIDS
     from harness.sweep.expand import expand
     from harness.sweep.spec import SweepSpec
-
-    arm = _benchmark("ladder_analysis").arm
+    from reports.ladder import arm
     grid = GRIDS["oracle-ladder-code"]
     sets = tuple(dict(b.sets) for b in grid.blocks)
     runs = expand(SweepSpec(blocks=grid.blocks, names=(grid.name,), block_sets=sets))
@@ -120,12 +129,11 @@ def test_the_grid_expands_to_the_issues_arms_and_seeds():
 
 def test_contrasts_arms_and_refits_from_runs_and_records(analysis, tmp_path):
     def run(rel: str, successes: list[float], updates: str = "", evals_extra: str = "") -> None:
-        d = tmp_path / "cw10" / "window-close" / rel
-        d.mkdir(parents=True)
+        d = _run(tmp_path, f"window-close/{rel}", successes)
         rows = [f"{10_000 * (i + 1)},{s}{evals_extra}" for i, s in enumerate(successes)]
-        head = "step,success_rate" + (",progress_mean,f_mean,corr_f_progress" if evals_extra else "")
-        (d / "eval.csv").write_text(head + "\n" + "\n".join(rows) + "\n")
-        (d / "summary.json").write_text("{}")
+        head = "step,return_mean,success_rate" + (",progress_mean,f_mean,corr_f_progress" if evals_extra else "")
+        (d / "eval.csv").write_text(head + "\n" + "\n".join(f"{r.split(',')[0]},0.0,{r.partition(',')[2]}"
+                                                              for r in rows) + "\n")
         if updates:
             (d / "updates.csv").write_text(updates)
 
@@ -140,10 +148,82 @@ def test_contrasts_arms_and_refits_from_runs_and_records(analysis, tmp_path):
                        "window-close,mvr,sparse,0,10000,0.9\n")
     runs = analysis.merge(analysis.runs_from_dirs(tmp_path), analysis.runs_from_records(records))
     assert sorted((r.arm, r.seed, r.source.startswith("record")) for r in runs) == [
-        ("B", 0, True), ("B", 1, True), ("D", 0, False), ("D", 1, False)]  # the record's D is not an A/B/C arm
+        ("B", 0, True), ("B", 1, True), ("D", 0, False), ("D", 1, False), ("D-paper", 0, True)]  # its D: D-paper
     contrasts = analysis.contrast_table(runs)
     # D over all evals: 0.1 and 0.2 (mean 0.15); B: 0.1 and 0.0 (mean 0.05): D - B = 0.10
     assert "| window-close | D - B | does D beat B now? | 2 vs 2 | 0.100 [" in contrasts
     assert "| window-close | D | 2 | 0.150 [" in analysis.arm_table(runs)
     refits = analysis.refit_table(runs)
     assert "| window-close | D | 2 | 4 | 0.500 | 0.700 | -0.150 | 0.075 | 0.800 / 0.800 | 0.500 / 0.500 |" in refits
+
+
+def test_the_ladders_records_regenerate_every_table_without_the_run_directories(analysis, tmp_path):
+    evals = [{"step": 10_000.0, "success_rate": 0.0, "progress_mean": 0.1, "f_mean": -0.2, "corr_f_progress": 0.9},
+             {"step": 20_000.0, "success_rate": 0.5, "progress_mean": 0.3, "f_mean": -0.1, "corr_f_progress": 0.7}]
+    refits = [{"step": 10_000.0, "f_rank_corr_prev": math.nan, "r_vlm_rank_corr_prev": math.nan,
+               "recent_w_r_vlm_mean": -0.2, "recent_w_r_vlm_sd": 0.04},
+              {"step": 20_000.0, "f_rank_corr_prev": 0.8, "r_vlm_rank_corr_prev": 0.8,
+               "recent_w_r_vlm_mean": -0.1, "recent_w_r_vlm_sd": 0.03}]
+    d = analysis.Run("window-close", "D", 3, {10_000: 0.0, 20_000: 0.5}, "/runs/cw10/window-close/mvr/sparse/seed3",
+                     refits, evals)
+    b = analysis.Run("handle-press-side", "B", 0, {10_000: 0.1}, "record /old/seed0")
+    analysis.write_ladder_records([d, b], tmp_path)
+    back = {(r.task, r.arm, r.seed): r for r in analysis.runs_from_ladder_records(tmp_path)}
+    assert set(back) == {("window-close", "D", 3), ("handle-press-side", "B", 0)}
+    rd = back[("window-close", "D", 3)]
+    assert rd.success == d.success and rd.source == "record /runs/cw10/window-close/mvr/sparse/seed3"
+    assert rd.evals == evals  # f and progress on the evaluations come back
+    assert [u["step"] for u in rd.refits] == [10_000.0, 20_000.0] and "f_rank_corr_prev" not in rd.refits[0]
+    assert rd.refits[1]["f_rank_corr_prev"] == 0.8  # a missing cell stays missing, a number comes back exactly
+    assert back[("handle-press-side", "B", 0)].source == "record /old/seed0"  # not "record record ..."
+    assert analysis.refit_table([d]) == analysis.refit_table([rd])
+    assert analysis.runs_from_ladder_records(tmp_path / "none") == []
+
+
+def test_fresh_runs_win_over_the_ladders_records_which_win_over_the_first_ladders(analysis):
+    def run(seed: int, success: float, source: str) -> Any:
+        return analysis.Run("window-close", "B", seed, {10_000: success}, source)
+
+    merged = analysis.merge([run(0, 1.0, "/fresh")], [run(0, 0.5, "record a"), run(1, 0.5, "record a")],
+                            [run(1, 0.0, "record b"), run(2, 0.0, "record b")])
+    assert sorted((r.seed, r.source) for r in merged) == [(0, "/fresh"), (1, "record a"), (2, "record b")]
+
+
+def test_curves_from_runs_take_the_seeds_evaluated_at_each_step(analysis):
+    runs = [analysis.Run("window-close", "D", s, {10_000: v, 20_000: v}, "x") for s, v in enumerate((0.0, 0.2, 0.4))]
+    runs.append(analysis.Run("window-close", "D", 9, {10_000: 1.0}, "x"))  # a run with one evaluation
+    rows = analysis.curve_rows(runs)
+    assert [(r["step"], r["seeds"]) for r in rows] == [(10_000, 4), (20_000, 3)]
+    assert rows[0]["success_iqm"] == pytest.approx(0.3)  # IQM of 0, .2, .4, 1: the middle two
+    assert rows[1]["success_iqm"] == pytest.approx(0.2)
+    assert "| window-close | D | 4 | 0.30 0.20 |" in analysis.curve_table(rows)
+
+
+def test_arms_narrow_the_code_grid_to_their_own_blocks_and_seeds(ladder, monkeypatch):
+    from experiments import GRIDS
+    from harness.sweep.expand import count_grid
+
+    monkeypatch.setitem(GRIDS, "oracle-ladder-code", GRIDS["oracle-ladder-code"])  # restored after the test
+    arms = [ladder.block_arm(b) for b in GRIDS["oracle-ladder-code"].blocks]
+    assert arms == ["A", "B", "C", "D", "frozen", "E", "D-biased", "D-paper", "F", "A", "B", "C", "D", "frozen", "E"]
+    ladder.only_arms("oracle-ladder-code", ["E", "F"])
+    assert count_grid("oracle-ladder-code") == 5 + 5 + 3  # E (5 + 3 on handle-press-side), F (5)
+    with pytest.raises(SystemExit, match="unknown arm.*G.*valid: A, B, C"):
+        ladder.only_arms("oracle-ladder-code", ["G"])
+
+
+def test_records_of_runs_stopped_before_their_budget_are_left_out(analysis, tmp_path):
+    table = tmp_path / "long_table.csv"
+    table.write_text("task,method,variant,seed,step,success_rate,complete\n"
+                     "window-close,mvr,sparse+vlm=null,5,10000,0.0,True\nwindow-close,mvr,sparse+vlm=null,5,20000,0.1,True\n"
+                     "window-close,mvr,sparse+vlm=null,6,10000,0.3,False\n")
+    runs = analysis.runs_from_records(table, None)
+    assert [(r.arm, r.seed, r.success) for r in runs] == [("E", 5, {10_000: 0.0, 20_000: 0.1})]
+
+
+def test_the_first_ladders_d_stands_for_d_paper_and_nothing_else_of_its_mvr_runs(analysis, tmp_path):
+    table = tmp_path / "long_table.csv"
+    rows = ["window-close,task-only,sparse,0", "window-close,mvr,sparse,0", "window-close,mvr,sparse+w=1,0",
+            "window-close,mvr,sparse+vlm=null,0", "window-close,mvr,,0"]
+    table.write_text("task,method,variant,seed,step,success_rate\n" + "".join(f"{r},10000,0.5\n" for r in rows))
+    assert sorted(r.arm for r in analysis.runs_from_records(table)) == ["B", "D-paper"]  # E and F: other settings

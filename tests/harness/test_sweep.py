@@ -149,7 +149,7 @@ def test_value_axes_label_the_run_so_run_dirs_never_collide(tmp_path):
 
 def test_methods_see_the_base_variant_of_a_labelled_one():
     from runtime.agents import agent_kind
-    from runtime.session import build_method
+    from runtime.run_parts import build_method
     from tasks import get_task
 
     cfg = resolve_config({"suite": "cw10", "task": "push", "method": "mvr", "variant": "views-2", "label": "w=0.5",

@@ -59,7 +59,7 @@ def test_the_clip_bounds_each_reference_term_of_w_times_r_vlm() -> None:
 
 
 def test_the_method_tabulates_with_the_configured_temperature_and_clip() -> None:
-    from runtime.session import build_method
+    from runtime.run_parts import build_method
     from tasks import get_task
 
     task = get_task("cw10", "window-close")
@@ -137,7 +137,7 @@ def test_early_stopping_waits_for_the_minimum_updates_over_all_fits() -> None:
 
 
 def test_the_fitted_update_count_survives_a_checkpoint() -> None:
-    from runtime.session import build_method
+    from runtime.run_parts import build_method
     from tasks import get_task
 
     task = get_task("cw10", "push")

@@ -223,7 +223,7 @@ def test_asking_for_cuda_without_it_names_the_key(capsys, tmp_path):
 def test_no_reg_sparse_drops_l_reg_and_trains_on_the_sparse_task_reward() -> None:
     from methods.mvr.method import variant_spec
     from runtime.config import resolve_config
-    from runtime.session import build_method
+    from runtime.run_parts import build_method
     from tasks import get_task
 
     spec = get_task("cw10", "window-close")

@@ -10,7 +10,7 @@ import pytest
 from core.config import ConfigError
 from methods.base import RewardShape
 from runtime.config import resolve_config
-from runtime.session import build_method
+from runtime.run_parts import build_method
 from runtime.shaping import Shaping
 from tasks import get_task
 from tasks.metaworld.progress import oracle_progress

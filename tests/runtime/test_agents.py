@@ -241,11 +241,12 @@ def test_list_agents_prints_every_agent_with_one_line(capsys):
 
 def test_runs_made_before_these_options_keep_their_ids():
     from core.config import to_dict
-    from runtime.runs import IDENTITY_DEFAULTS, config_digest
+    from runtime.runs import config_digest, run_identity_rules
 
+    later = {k for k, rule in run_identity_rules("task-only").keys.items() if rule.enters == "away"}
     for over in ({}, {"method": "mvr", "agent.name": "sac"}):
         cfg = to_dict(resolve_config(over))
-        earlier = {**cfg, "agent": {k: v for k, v in cfg["agent"].items() if f"agent.{k}" not in IDENTITY_DEFAULTS}}
+        earlier = {**cfg, "agent": {k: v for k, v in cfg["agent"].items() if f"agent.{k}" not in later}}
         assert len(earlier["agent"]) == len(cfg["agent"]) - 6 and config_digest(earlier) == config_digest(cfg)
     simba = to_dict(resolve_config({"agent.name": "simba-sac"}))
     assert config_digest(simba) != config_digest({**simba, "agent": {**simba["agent"], "normalize_obs": False}})

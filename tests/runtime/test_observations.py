@@ -21,8 +21,9 @@ from harness.cli import main
 from methods.base import RewardShape
 from runtime.config import ObsConfig, resolve_config
 from runtime.observations import VisualObservations
+from runtime.run_parts import make_env_fn
 from runtime.runs import RunDir, config_digest, identity, run_dir
-from runtime.session import TrainingSession, make_env_fn
+from runtime.session import TrainingSession
 from runtime.shaping import Shaping
 from tasks import get_task
 from tests.tiny_open_clip import TINY_NAME

@@ -331,13 +331,14 @@ def test_inspect_draws_every_frame_in_its_own_episodes_scene(tmp_path: Any, monk
     """`harness inspect`'s ranked frames (from rollouts of the evaluation protocol) equal live renders of the
     eval env at those episodes and steps; four episodes, so three of them follow a reset."""
     import harness.trained as trained_mod
+    import runtime.run_parts as parts_mod
     from harness.inspection import collect, ranked_frames
     from runtime.config import resolve_config
     from runtime.training import train
 
     result = train(resolve_config({**INSPECT_RUN, "out": str(tmp_path)}), log=lambda *_: None)
     lives: list[LiveFrames] = []
-    real_make = trained_mod.make_env_fn
+    real_make = parts_mod.make_env_fn
 
     def with_live(task: Any, seed: int, record: bool, sparse: bool, visual: Any = None) -> Any:
         def _make() -> TrackedEnv:
@@ -346,7 +347,7 @@ def test_inspect_draws_every_frame_in_its_own_episodes_scene(tmp_path: Any, monk
             return TrackedEnv(live, record_physics=record, handles=task.handles)
         return _make if record else real_make(task, seed, record, sparse, visual)
 
-    monkeypatch.setattr(trained_mod, "make_env_fn", with_live)
+    monkeypatch.setattr(parts_mod, "make_env_fn", with_live)  # the envs a loaded run is built with
     trained = trained_mod.load_trained(result.path, record_physics=True, log=lambda *_: None)
     try:
         states = collect(trained, 4, log=lambda *_: None)

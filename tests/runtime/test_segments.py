@@ -57,7 +57,7 @@ def test_frame_indices_of_each_alignment() -> None:
 def test_frame_alignment_is_a_config_choice_of_each_clip_method(tmp_path) -> None:
     from core.config import ConfigError
     from runtime.config import resolve_config, to_dict
-    from runtime.session import build_method
+    from runtime.run_parts import build_method
     from tasks import get_task
 
     spec = get_task("cw10", "push")

@@ -11,8 +11,9 @@ import collections
 import fnmatch
 import pickle
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -101,7 +102,8 @@ def read_state_dict(path: str | Path, model: str | None = None) -> dict[str, tor
 
 def _torch_load(path: Path, model: str | None) -> object:
     """``torch.load(weights_only=True)`` with the `CONFIG_CLASSES` allowlist; every failure one named line."""
-    allow = [(cls, name) for name, cls in CONFIG_CLASSES.items()]
+    allow: list[Callable[..., Any] | tuple[Callable[..., Any], str]] = [
+        (cls, name) for name, cls in CONFIG_CLASSES.items()]
     try:
         with torch.serialization.safe_globals(allow):
             return torch.load(str(path), map_location="cpu", weights_only=True)

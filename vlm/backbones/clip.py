@@ -51,6 +51,9 @@ def _pretrained_preprocess(open_clip: Any, model_name: str, tag: str, model: tor
 class ClipBackbone(TorchBackbone):
     """An open_clip model as a VideoTextBackbone: per-frame image embeddings, mean-pooled per clip."""
 
+    model: Any
+    """The open_clip model (untyped: ``encode_image``, ``encode_text``)."""
+
     def __init__(self, name: str, model: torch.nn.Module, tokenizer: Any, *, image_size: int,
                  mean: tuple[float, ...] = OPENAI_CLIP_MEAN, std: tuple[float, ...] = OPENAI_CLIP_STD,
                  interpolation: str = "bicubic", resize_mode: str = "shortest", embed_dim: int,

@@ -73,8 +73,8 @@ class S3DConfig:
 class STConv3D(nn.Module):
     """Bias-free Conv3d + BatchNorm + ReLU; separable: (1, k, k) then (k, 1, 1), each with BN + ReLU."""
 
-    def __init__(self, cin: int, cout: int, kernel: Sequence[int], stride: int | Sequence[int] = 1,
-                 padding: int | Sequence[int] = 0, separable: bool = False) -> None:
+    def __init__(self, cin: int, cout: int, kernel: tuple[int, int, int], stride: int | tuple[int, int, int] = 1,
+                 padding: int | tuple[int, int, int] = 0, separable: bool = False) -> None:
         super().__init__()
         self.separable = separable
         k = tuple(kernel)
@@ -86,7 +86,7 @@ class STConv3D(nn.Module):
             self.conv2 = nn.Conv3d(cout, cout, (k[0], 1, 1), (s[0], 1, 1), (p[0], 0, 0), bias=False)
             self.bn2 = nn.BatchNorm3d(cout)
         else:
-            self.conv1 = nn.Conv3d(cin, cout, k, stride, padding, bias=False)
+            self.conv1 = nn.Conv3d(cin, cout, kernel, stride, padding, bias=False)
             self.bn1 = nn.BatchNorm3d(cout)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -159,6 +159,11 @@ class SentenceEmbedding(nn.Module):
 
 class S3D(nn.Module):
     """The S3D-G video tower and the word-dictionary text module (``text_module``)."""
+
+    mixed_3b: InceptionBlock  # the blocks called by name below (added from INCEPTION_BLOCKS)
+    mixed_3c: InceptionBlock
+    mixed_5b: InceptionBlock
+    mixed_5c: InceptionBlock
 
     def __init__(self, cfg: S3DConfig = S3DConfig()) -> None:
         super().__init__()
@@ -279,6 +284,8 @@ def load_s3d_weights(model: S3D, path: str | Path) -> None:
 
 class S3DBackbone(TorchBackbone):
     """S3D HowTo100M as a VideoTextBackbone: 32-frame clips in [0, 1]; prompts through the word dictionary."""
+
+    model: S3D
 
     def __init__(self, model: S3D, tokenizer: S3DWordTokenizer, *, device: str | torch.device = "cpu",
                  batch_size: int = 32, frames_per_clip: int = 32, image_size: int = 224, normalize: bool = True,

@@ -79,6 +79,7 @@ class SyntheticBackbone(VideoTextBackbone):
         self.first_view_axis = 3 if self.clip_angle else 2
         if self.view_embedding and embed_dim < self.first_view_axis + len(self.views):
             embed_dim = self.first_view_axis + len(self.views)
+        self.seed: int | list[int]
         self.seed, self.embed_dim, self.null = seed, embed_dim, bool(null)
         self.rng = np.random.default_rng(seed)
         what = "U(0,1) [null: no task knowledge]" if self.null else "progress"
@@ -100,7 +101,7 @@ class SyntheticBackbone(VideoTextBackbone):
         if states.ndim != 3:
             raise ValueError(f"expected states[B, T, obs_dim], got shape {states.shape}")
         if self.null:  # independent of the states, from the backbone's own (checkpointed) generator
-            return self.rng.uniform(0.0, 1.0, states.shape[0])
+            return self.rng.uniform(0.0, 1.0, int(states.shape[0]))
         p = np.asarray(self.progress(states), dtype=np.float64)
         if p.shape != states.shape[:2]:
             raise ValueError(f"progress function returned shape {p.shape}, expected {states.shape[:2]}")

@@ -37,7 +37,7 @@ try:  # the `regex` module gives the exact Unicode classes of the CLIP pattern
 
     _WORD_PATTERN = r"'s|'t|'re|'ve|'m|'ll|'d|[\p{L}]+|[\p{N}]|[^\s\p{L}\p{N}]+"
 except ImportError:  # pragma: no cover - exercised only where regex is missing
-    import re as _re
+    import re as _re  # type: ignore[no-redef]
 
     _WORD_PATTERN = r"'s|'t|'re|'ve|'m|'ll|'d|[^\W\d_]+|\d|(?:[^\s\w]|_)+"
 

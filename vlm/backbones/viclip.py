@@ -162,7 +162,7 @@ class ViCLIPVision(nn.Module):
             raise ValueError(f"ViCLIP takes {self.num_frames} frames (or 1 image), got {t}")
         x = x.flatten(3).permute(0, 3, 2, 1)  # [B, N, T, W]: patch-major, time-minor token order
         x = x + self.positional_embedding[1:].to(x.dtype)[None, :, None, :]
-        temporal = self.temporal_positional_embedding
+        temporal: torch.Tensor = self.temporal_positional_embedding
         if t == 1:  # a single image: the mean temporal embedding (as the reference does)
             temporal = temporal.mean(1, keepdim=True)
         x = (x + temporal.to(x.dtype)[:, None, :, :]).reshape(b, -1, w)
@@ -227,6 +227,7 @@ def load_viclip_weights(model: ViCLIP, path: str | Path, name: str | None = None
 class ViCLIPBackbone(TorchBackbone):
     """ViCLIP as a VideoTextBackbone: 8-frame clips and prompts -> normalised embeddings."""
 
+    model: ViCLIP
     frames_per_clip = 8
 
     def __init__(self, name: str, model: ViCLIP, tokenizer: ClipBPETokenizer, *, device: str | torch.device = "cpu",

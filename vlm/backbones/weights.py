@@ -123,7 +123,7 @@ class MissingWeightsError(MissingFileError, FileNotFoundError):
         (``clip:`` weights may be a backbone's or an obs.visual encoder's)."""
         key = config_key(self.name)
         override = f"--set {key}=PATH" if key else None
-        if key and self.name.startswith("clip:"):
+        if override and self.name.startswith("clip:"):
             override += " (obs.weights=PATH for an obs.visual encoder)"
         return self.with_override(override)
 

@@ -139,6 +139,9 @@ def resnet(depth: int) -> ResNet:
 class R3M(nn.Module):
     """R3M's visual model: ``convnet`` (a ResNet, fc = identity) behind R3M's own preprocessing."""
 
+    mean: torch.Tensor  # buffers (register_buffer)
+    std: torch.Tensor
+
     def __init__(self, depth: int = 50) -> None:
         super().__init__()
         self.depth = depth
