@@ -19,6 +19,15 @@ their episodes rises to 1 and they succeed, so the oracle is right. The run dire
     .venv/bin/python benchmarks/oracle_ladder.py --report-only              # report, curves, diagnostics
     .venv/bin/python benchmarks/oracle_ladder.py --measure                  # where MVR's signal goes (finished runs)
     .venv/bin/python benchmarks/oracle_ladder.py --gpu --print              # the paper-settings version (one GPU)
+
+The code-calibration grid (``oracle-ladder-code``, the default) runs in parts by arm (``--arms B,E``: those arms'
+blocks with their own seeds; ``--seeds`` replaces every arm's). Its report (``reports.ladder``) merges the runs under
+``--out``, the ladder's own records kept in the report folder (``ladder_runs.csv``, ``ladder_refits.csv``: runs whose
+directories are gone) and the first ladder's recorded runs of the arms it shares (``--records``; its MVR-Sparse is
+D-paper), and writes the records back, so the report regenerates without the run directories.
+
+    .venv/bin/python benchmarks/oracle_ladder.py --fit-frozen --tasks handle-press-side --arms D,frozen,E
+    .venv/bin/python benchmarks/oracle_ladder.py --report-only --out ~/mvr-runs/oracle-ladder-code
 """
 
 from __future__ import annotations

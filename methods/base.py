@@ -10,7 +10,6 @@ Methods never import the runtime; they read the run's config through the attribu
 from __future__ import annotations
 
 import importlib
-from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -19,6 +18,7 @@ import numpy as np
 
 from core.config import ConfigError
 from core.registry import Registry, UnknownNameError
+from methods.cadence import RefitCadence
 from methods.run_view import RunView
 from tasks.base import TaskSpec
 
@@ -202,7 +202,7 @@ class RewardShape:
     """Whether `RewardMethod.batch_reward` replaces the stored reward of every sampled batch (FuRL)."""
 
 
-class RewardMethod(ABC):
+class RewardMethod:
     """A reward method: declares what it films (`filming`) and how it shapes (`shape`); learns from episodes."""
 
     name: str = ""
@@ -210,15 +210,19 @@ class RewardMethod(ABC):
     """How its rewards reach the agent (a subclass sets it, as a class attribute or in ``__init__``)."""
     filming: Filming | None = None
     """What it films; None: it renders nothing (no backbone is built, no physics states are recorded)."""
+    cadence: RefitCadence | None = None
+    """When it refits (`methods.cadence`), for a method that refits on a schedule; the probe fits it once there."""
 
     def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         self.cfg, self.task = cfg, task
         self.config: Any = cfg.method_config
         """The method's own config section (``cfg.mvr`` for MVR; None for a method without one)."""
 
-    @abstractmethod
     def reward(self, states: np.ndarray) -> np.ndarray:
-        """r_VLM of a batch of states float32[B, obs_dim] -> float32[B] (vectorised)."""
+        """r_VLM of a batch of states float32[B, obs_dim] -> float32[B] (vectorised). Only a method whose r_VLM
+        reaches the agent (``shape.per_step`` or ``shape.sample_time``) has one; nothing asks the others."""
+        raise NotImplementedError(f"method {self.name!r} has no per-step reward (its shape declares neither per_step "
+                                  "nor sample_time), so nothing should ask it for one")
 
     def on_episode(self, episode: Episode) -> None:  # noqa: B027  (optional hook)
         """Called for every finished training episode."""

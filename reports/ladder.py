@@ -240,6 +240,11 @@ def first_step_above(runs: list[Run], level: float = 0.0) -> dict[tuple[str, str
     return out
 
 
+def _measured(run: Run) -> bool:
+    """Whether a run carries the refit or evaluation measurements (a record of success alone does not)."""
+    return bool(run.refits) or any(k in e for e in run.evals for k in EVAL_KEYS[1:])
+
+
 def refit_table(runs: list[Run]) -> str:
     """Per MVR arm and task, over its runs' refits and evaluations: how far each refit moves the reward, what it
     hands the agent, and whether f climbs with the oracle's progress on the agent's own evaluation rollouts."""
@@ -254,7 +259,7 @@ def refit_table(runs: list[Run]) -> str:
 
     for task in sorted({r.task for r in runs}, reverse=True):
         for name in MVR_ARMS:
-            rs = [r for r in runs if r.task == task and r.arm == name and r.evals]
+            rs = [r for r in runs if r.task == task and r.arm == name and _measured(r)]
             if not rs:
                 continue
             fits = [u for r in rs for u in r.refits]

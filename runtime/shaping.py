@@ -91,7 +91,8 @@ class Shaping:
         The learned reward is the method's sample-time reward where it declares one (FuRL), else eq. (8) as
         stored; end-of-episode bonuses are left out (RoboCLIP's comes from filming the episode during training)."""
         sh = self.shape
-        r_vlm = self.r_vlm(states)
+        # a method whose r^VLM never reaches the agent (RoboCLIP's end-of-episode bonus, the baseline) has none: 0
+        r_vlm = self.r_vlm(states) if sh.per_step or sh.sample_time else np.zeros(len(states), np.float32)
         if sh.sample_time:
             shaped = self.method.batch_reward(states, next_states, np.asarray(r_task, np.float32),
                                               np.asarray(successes, np.float32))

@@ -213,8 +213,9 @@ def _probe_task(task: TaskSpec, method: Any, scorer: VideoScorer, views: Sequenc
     log(f"[probe] {task.key}: {len(probe_.episodes)} episodes x {len(chosen)} view(s) scored in {t2 - t1:.1f} s")
     if fit:
         log(f"[probe] {task.key}: fitting {method.name}'s reward on the probe set for its amplitude (--no-fit skips)")
-    # the methods that refit keep their next refit step in ``next_update``: one update there fits their reward
-    amp = amplitude(probe_, method, kept if fit else None, getattr(method, "next_update", None) if fit else None)
+    # a method that refits on a schedule declares it (`RewardMethod.cadence`): one update at its next step fits it
+    due = method.cadence.next_step if fit and method.cadence is not None else None
+    amp = amplitude(probe_, method, kept if fit else None, due)
     result.seconds["amplitude"] = result.seconds.get("amplitude", 0.0) + amp.seconds
     log(amp.line())
     return TaskProbe(probe_, signals, rows, time.perf_counter() - t0, scorer.frames_rendered - frames0,

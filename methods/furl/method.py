@@ -43,6 +43,7 @@ from methods.base import (
     TextEncoder,
     UpdateReport,
 )
+from methods.cadence import RefitCadence
 from methods.common import (
     NumpyMLP,
     RegressionData,
@@ -64,6 +65,9 @@ DEFAULT_BACKBONE = "clip:RN50/openai"
 class Furl(RewardMethod):
     """Fuzzy VLM rewards from online-aligned projection heads, recomputed per sampled batch; relay RL."""
 
+    cadence: RefitCadence
+    """Refits every ``update_every`` steps (`methods.cadence`)."""
+
     name = "furl"
     shape = RewardShape(sample_time=True)  # the stored reward is r_task; FuRL's is computed per sampled batch
 
@@ -84,7 +88,7 @@ class Furl(RewardMethod):
         self.embedder: StateModel | None = None
         self._heads_np: NumpyHeads | None = None
         self._g: NumpyMLP | None = None
-        self.next_update = f.update_every
+        self.cadence = RefitCadence(f.update_every)
         self.counts = {"positives": 0, "relay_steps": 0, "proj_updates": 0, "embedder_fits": 0, "episodes": 0}
         self.relay_stopped_at = -1
         self.last_loss = float("nan")
@@ -213,10 +217,8 @@ class Furl(RewardMethod):
                     for _ in range(f.proj_steps or self.cfg.agent.gradient_steps):
                         self.last_loss = self.projection_step()
                 self._heads_np = NumpyHeads(self.heads, self.text)  # type: ignore[arg-type]
-        if step < self.next_update:
+        if not self.cadence.due(step):
             return None
-        while self.next_update <= step:
-            self.next_update += f.update_every
         metrics = self.diagnostics()
         if self._batch[1]:
             metrics["batch_r_vlm_mean"] = self._batch[0] / self._batch[1]
@@ -241,7 +243,8 @@ class Furl(RewardMethod):
         out: dict[str, Any] = {
             "frames": self.frames.state_dict(), "embeddings": self.embeddings.state_dict(),
             "rng": self.rng.bit_generator.state,
-            "next_update": self.next_update, "counts": dict(self.counts), "relay_stopped_at": self.relay_stopped_at,
+            "next_update": self.cadence.state_dict(), "counts": dict(self.counts),
+            "relay_stopped_at": self.relay_stopped_at,
             "last_loss": self.last_loss, "batch": list(self._batch), "fitted": self._g is not None,
         }
         if self.text is not None and self.heads is not None and self.embedder is not None:
@@ -255,7 +258,7 @@ class Furl(RewardMethod):
         self.frames.load_state_dict(state["frames"])
         self.embeddings.load_state_dict(state["embeddings"])
         self.rng.bit_generator.state = state["rng"]
-        self.next_update = int(state["next_update"])
+        self.cadence.load_state_dict(state["next_update"])
         self.counts = {k: int(v) for k, v in state["counts"].items()}
         self.relay_stopped_at = int(state["relay_stopped_at"])
         self.last_loss = float(state["last_loss"])

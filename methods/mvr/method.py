@@ -22,6 +22,7 @@ from methods.base import (
     StateSignal,
     UpdateReport,
 )
+from methods.cadence import RefitCadence
 from methods.common import load_torch_state, torch_state
 from methods.mvr.data import ReferenceSet, SegmentDataset
 from methods.mvr.relevance import NumpyRelevance, RelevanceModel
@@ -39,6 +40,9 @@ DEFAULT_BACKBONE = "viclip-l"
 
 class MVR(RewardMethod):
     """State relevance learned from multi-view video comparisons; reward = log-likelihood against D_ref."""
+
+    cadence: RefitCadence
+    """Refits every ``update_every`` steps (`methods.cadence`)."""
 
     name = "mvr"
 
@@ -65,7 +69,7 @@ class MVR(RewardMethod):
         self.reference = ReferenceSet(m.reference_k)
         self.f: NumpyRelevance | None = None
         self.table: TabulatedReward | None = None
-        self.next_update = m.update_every
+        self.cadence = RefitCadence(m.update_every)
         self.updates = 0
         self.fit_updates = 0
         """Gradient steps of f over all fits so far (early stopping starts at ``mvr.min_updates``)."""
@@ -150,10 +154,8 @@ class MVR(RewardMethod):
 
     # --- learning ---
     def update(self, step: int) -> UpdateReport | None:
-        if step < self.next_update:
+        if not self.cadence.due(step):
             return None
-        while self.next_update <= step:
-            self.next_update += self.config.update_every
         metrics: dict[str, float] = {"dataset_size": float(len(self.dataset)),
                                      "reference_size": float(len(self.reference))}
         metrics.update(self._diagnostics_since_last())
@@ -229,7 +231,7 @@ class MVR(RewardMethod):
             "dataset": self.dataset.state_dict(),
             "reference": self.reference.state_dict(),
             "rng": self.rng.bit_generator.state,
-            "next_update": self.next_update,
+            "next_update": self.cadence.state_dict(),
             "updates": self.updates,
             "fit_updates": self.fit_updates,
             "fitted": self.f is not None,
@@ -243,7 +245,7 @@ class MVR(RewardMethod):
         self.dataset.load_state_dict(state["dataset"])
         self.reference.load_state_dict(state["reference"])
         self.rng.bit_generator.state = state["rng"]
-        self.next_update = int(state["next_update"])
+        self.cadence.load_state_dict(state["next_update"])
         self.updates = int(state["updates"])
         self.fit_updates = int(state.get("fit_updates", 0))  # checkpoints from before min_updates existed: 0
         self._fresh = {k: list(v) for k, v in state["fresh"].items()}

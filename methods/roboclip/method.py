@@ -35,6 +35,7 @@ import torch
 
 from core.stats import pearson
 from methods.base import Episode, Filming, RewardMethod, RewardShape, RunView, Segment, UpdateReport
+from methods.cadence import RefitCadence
 from methods.common import (
     NumpyMLP,
     RegressionData,
@@ -67,6 +68,9 @@ def roboclip_backbone_options(original: bool, backbone: str, pixels: str, task: 
 class RoboClip(RewardMethod):
     """End-of-episode video-text similarity added to the final transition's reward."""
 
+    cadence: RefitCadence
+    """Refits every ``update_every`` steps (`methods.cadence`)."""
+
     name = "roboclip"
 
     def __init__(self, cfg: RunView, task: TaskSpec) -> None:
@@ -87,15 +91,11 @@ class RoboClip(RewardMethod):
         self.fit_settings = r
         self.data = RegressionData(r.dataset_size)
         self.f: NumpyMLP | None = None
-        self.next_update = r.update_every
+        self.cadence = RefitCadence(r.update_every)
         self.updates = 0
         self._similarity: dict[int, float] = {}
         self.counts = {"episodes": 0, "filmed": 0, "predicted": 0, "short_episodes": 0}
         self._recent: dict[str, list[float]] = {"bonus": [], "sim": [], "ret": [], "succ": []}
-
-    def reward(self, states: np.ndarray) -> np.ndarray:
-        """No per-step reward: zeros (``shape.per_step`` is False, so training never asks)."""
-        return np.zeros(len(states), np.float32)
 
     def wants_render(self, episode: Episode) -> list[str] | None:
         return None if episode.index % self.config.render_every else [self.view]
@@ -137,11 +137,9 @@ class RoboClip(RewardMethod):
         return index % self.config.render_every == 0
 
     def update(self, step: int) -> UpdateReport | None:
-        if step < self.next_update:
+        if not self.cadence.due(step):
             return None
         r = self.config
-        while self.next_update <= step:
-            self.next_update += r.update_every
         metrics: dict[str, float] = {k: float(v) for k, v in self.counts.items()}
         rec = self._recent
         if rec["sim"]:
@@ -164,7 +162,7 @@ class RoboClip(RewardMethod):
 
     def state_dict(self) -> dict[str, Any]:
         return {"torch": torch_state(self.model, self.optimizer), "data": self.data.state_dict(),
-                "rng": self.rng.bit_generator.state, "next_update": self.next_update, "updates": self.updates,
+                "rng": self.rng.bit_generator.state, "next_update": self.cadence.state_dict(), "updates": self.updates,
                 "fitted": self.f is not None, "counts": dict(self.counts), "recent": self._recent,
                 "pending": {str(k): v for k, v in self._similarity.items()}}
 
@@ -172,7 +170,7 @@ class RoboClip(RewardMethod):
         load_torch_state(self.model, self.optimizer, state["torch"])
         self.data.load_state_dict(state["data"])
         self.rng.bit_generator.state = state["rng"]
-        self.next_update = int(state["next_update"])
+        self.cadence.load_state_dict(state["next_update"])
         self.updates = int(state["updates"])
         self.counts = {k: int(v) for k, v in state["counts"].items()}
         self._recent = {k: list(v) for k, v in state["recent"].items()}

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from methods.base import RewardMethod, RewardShape, RunView
 from tasks.base import TaskSpec
 
@@ -16,6 +14,3 @@ class TaskOnly(RewardMethod):
     def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         super().__init__(cfg, task)
         self.shape = RewardShape(sparse_task_reward=cfg.variant == "sparse")
-
-    def reward(self, states: np.ndarray) -> np.ndarray:
-        return np.zeros(len(states), dtype=np.float32)

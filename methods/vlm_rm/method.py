@@ -20,6 +20,7 @@ import torch
 
 from core.stats import pearson
 from methods.base import Episode, Filming, RewardMethod, RewardShape, RunView, Segment, TextEncoder, UpdateReport
+from methods.cadence import RefitCadence
 from methods.common import (
     NumpyMLP,
     RegressionData,
@@ -41,6 +42,9 @@ BASELINE_PROMPTS = {"humanoid": "a humanoid robot", "cw10": "a robot gripper"}
 class VlmRm(RewardMethod):
     """CLIP goal-baseline rewards of filmed frames, regressed on states (MSE) and added to r_task."""
 
+    cadence: RefitCadence
+    """Refits every ``update_every`` steps (`methods.cadence`)."""
+
     name = "vlm-rm"
 
     def __init__(self, cfg: RunView, task: TaskSpec) -> None:
@@ -61,7 +65,7 @@ class VlmRm(RewardMethod):
         self.data = RegressionData(c.dataset_size)
         self.clip_reward: GoalBaselineReward | None = None
         self.f: NumpyMLP | None = None
-        self.next_update = c.update_every
+        self.cadence = RefitCadence(c.update_every)
         self.updates = 0
         self._scored: dict[str, list[float]] = {"r": [], "ret": [], "succ": []}
 
@@ -101,11 +105,9 @@ class VlmRm(RewardMethod):
 
     # --- learning ---
     def update(self, step: int) -> UpdateReport | None:
-        if step < self.next_update:
+        if not self.cadence.due(step):
             return None
         c = self.config
-        while self.next_update <= step:
-            self.next_update += c.update_every
         metrics: dict[str, float] = {"dataset_size": float(len(self.data))}
         sc = self._scored
         if sc["r"]:
@@ -129,14 +131,14 @@ class VlmRm(RewardMethod):
     # --- checkpoint ---
     def state_dict(self) -> dict[str, Any]:
         return {"torch": torch_state(self.model, self.optimizer), "data": self.data.state_dict(),
-                "rng": self.rng.bit_generator.state, "next_update": self.next_update, "updates": self.updates,
+                "rng": self.rng.bit_generator.state, "next_update": self.cadence.state_dict(), "updates": self.updates,
                 "fitted": self.f is not None, "scored": self._scored}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         load_torch_state(self.model, self.optimizer, state["torch"])
         self.data.load_state_dict(state["data"])
         self.rng.bit_generator.state = state["rng"]
-        self.next_update = int(state["next_update"])
+        self.cadence.load_state_dict(state["next_update"])
         self.updates = int(state["updates"])
         self._scored = {k: list(v) for k, v in state["scored"].items()}
         self.f = NumpyMLP(self.model.net) if state["fitted"] else None

@@ -177,6 +177,8 @@ def test_the_ladders_records_regenerate_every_table_without_the_run_directories(
     assert rd.refits[1]["f_rank_corr_prev"] == 0.8  # a missing cell stays missing, a number comes back exactly
     assert back[("handle-press-side", "B", 0)].source == "record /old/seed0"  # not "record record ..."
     assert analysis.refit_table([d]) == analysis.refit_table([rd])
+    bare = analysis.Run("window-close", "frozen", 0, {10_000: 0.0}, "record x", [], [{"step": 1e4, "success_rate": 0}])
+    assert "| frozen |" not in analysis.refit_table([bare])  # a record of success alone measures nothing
     assert analysis.runs_from_ladder_records(tmp_path / "none") == []
 
 

@@ -82,7 +82,7 @@ def test_method_state_survives_checkpoint_and_resume(tmp_path):
     np.testing.assert_array_equal(a.reference.states, b.reference.states)
     np.testing.assert_array_equal(a.dataset.states[a.dataset.indices()], b.dataset.states[b.dataset.indices()])
     assert a.rng.integers(1 << 30) == b.rng.integers(1 << 30)
-    assert a.next_update == b.next_update and a.updates == b.updates == 1
+    assert a.cadence.next_step == b.cadence.next_step and a.updates == b.updates == 1
     # the optimiser continues identically
     a.on_segments(ep, segs[:8])
     b.on_segments(ep, segs[:8])

@@ -149,7 +149,8 @@ def test_state_survives_checkpoint_and_resume(tmp_path):
     a.update(100)
     save_tree(a.state_dict(), tmp_path / "m")
     b.load_state_dict(load_tree(tmp_path / "m"))
-    assert (b.counts, b.next_update, b.updates) == (a.counts, a.next_update, a.updates) == (a.counts, 200, 1)
+    assert (b.counts, b.cadence.next_step, b.updates) == (a.counts, a.cadence.next_step, a.updates)
+    assert (a.cadence.next_step, a.updates) == (200, 1)
     eps = [_episode(i, rng) for i in range(10, 16)]
     assert [_feed(a, e, 0.3) for e in eps] == [_feed(b, e, 0.3) for e in eps]
     a.update(200)

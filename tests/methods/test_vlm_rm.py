@@ -92,7 +92,7 @@ def test_state_model_regresses_the_clip_reward_and_asks_for_a_relabel():
     s = 0.8 * np.tanh(states[:, 0])
     target = m.clip_reward(np.stack([s, np.sqrt(1 - s**2), np.zeros_like(s)], 1))
     assert np.corrcoef(m.reward(states), target)[0, 1] > 0.9
-    assert m.next_update == 2000
+    assert m.cadence.next_step == 2000
 
 
 def test_the_standardised_fit_is_the_unit_fit_mapped_affinely():
@@ -154,7 +154,8 @@ def test_state_survives_checkpoint_and_resume(tmp_path):
     b.load_state_dict(load_tree(tmp_path / "m"))
     x = rng.normal(size=(64, 39)).astype(np.float32)
     np.testing.assert_array_equal(a.reward(x), b.reward(x))
-    assert (a.next_update, a.updates, len(a.data)) == (b.next_update, b.updates, len(b.data)) == (2000, 1, 240)
+    assert (a.cadence.next_step, a.updates, len(a.data)) == (b.cadence.next_step, b.updates, len(b.data))
+    assert (a.cadence.next_step, a.updates, len(a.data)) == (2000, 1, 240)
     more = _frames(rng, 4)
     for m in (a, b):  # the optimiser, the data and the generator continue identically
         m.on_segments(_ep(1), more)
