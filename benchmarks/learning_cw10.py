@@ -10,13 +10,14 @@ JAX single-threaded), then prints and writes a Markdown table of success rate ag
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+from reports.load import read_eval_csv
 
 
 def run_one(task: str, seed: int, steps: int, eval_every: int, out: str) -> tuple[str, int, float, int]:
@@ -49,8 +50,7 @@ def main() -> int:
     lines.append("|" + "---|" * (3 + a.steps // a.eval_every))
     for task, seed, wall, rc in results:
         path = Path(a.out) / "cw10" / task / "task-only" / f"seed{seed}" / "eval.csv"
-        rows = list(csv.DictReader(path.open())) if path.is_file() else []
-        succ = " | ".join(f"{float(r['success_rate']):.1f}" for r in rows)
+        succ = " | ".join(f"{r.success_rate:.1f}" for r in read_eval_csv(path))  # (no file yet: none)
         lines.append(f"| {task} | {seed} | {wall / 60:.1f}{'' if rc == 0 else ' (failed)'} | {succ} |")
     text = "\n".join(lines)
     print(text)
