@@ -1,7 +1,7 @@
 """The oracle ladder: does a known-good signal, carried through each method's pipeline, change learning?
 
-Grid ``oracle-ladder`` (`experiments.grids`), the oracle study's reduced agent settings (`oracle_study.REDUCED`,
-the same for every arm), 10^5 steps, evaluation every 10^4:
+Grid ``oracle-ladder`` (`experiments.grids`), the oracle study's reduced agent settings
+(`experiments.study_settings.REDUCED`, the same for every arm), 10^5 steps, evaluation every 10^4:
 
 - A TQC-Dense (positive control), B TQC-Sparse (negative control);
 - C the success flag plus ``w * progress(s)`` straight from the oracle (method ``oracle``: no VLM, no f, no D_ref),
