@@ -202,6 +202,10 @@ class RewardShape:
     """Whether `RewardMethod.batch_reward` replaces the stored reward of every sampled batch (FuRL)."""
 
 
+class NoStepReward(TypeError):
+    """Asking a method whose r_VLM never reaches the agent (the baseline, RoboCLIP's episode bonus) for one."""
+
+
 class RewardMethod:
     """A reward method: declares what it films (`filming`) and how it shapes (`shape`); learns from episodes."""
 
@@ -221,7 +225,7 @@ class RewardMethod:
     def reward(self, states: np.ndarray) -> np.ndarray:
         """r_VLM of a batch of states float32[B, obs_dim] -> float32[B] (vectorised). Only a method whose r_VLM
         reaches the agent (``shape.per_step`` or ``shape.sample_time``) has one; nothing asks the others."""
-        raise NotImplementedError(f"method {self.name!r} has no per-step reward (its shape declares neither per_step "
+        raise NoStepReward(f"method {self.name!r} has no per-step reward (its shape declares neither per_step "
                                   "nor sample_time), so nothing should ask it for one")
 
     def on_episode(self, episode: Episode) -> None:  # noqa: B027  (optional hook)

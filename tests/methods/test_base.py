@@ -17,7 +17,9 @@ def test_a_method_whose_reward_never_reaches_the_agent_has_no_reward_to_ask_for(
     task = get_task(cfg.suite, cfg.task)
     m = build_method(cfg, task)
     states = np.zeros((3, task.obs_dim), np.float32)
-    with pytest.raises(NotImplementedError, match="'task-only' has no per-step reward"):
+    from methods.base import NoStepReward
+
+    with pytest.raises(NoStepReward, match="'task-only' has no per-step reward"):
         m.reward(states)
     r_vlm, learned = Shaping(m, None).per_transition(states, states, np.ones(3, np.float32), np.zeros(3))
     assert r_vlm.tolist() == [0.0, 0.0, 0.0] and learned.tolist() == [1.0, 1.0, 1.0]
