@@ -54,8 +54,8 @@ def eq9(f_states: np.ndarray, f_ref: np.ndarray, tau: float, floor: float) -> np
 def run_arm(arm: str, log: bool) -> dict:
     calibration, units = arm.split("-", 1)
     offset, span, angle = UNITS[units]
-    sets: dict = {"vlm.synthetic_offset": offset, "vlm.synthetic_span": span, "vlm.synthetic_clip_angle": angle,
-                  "vlm.synthetic_noise": 0.05 * span}
+    sets: dict = {"synthetic.offset": offset, "synthetic.span": span, "synthetic.clip_angle": angle,
+                  "synthetic.noise": 0.05 * span}
     if calibration == "paper":
         sets["variant"] = "paper-literal"
     t0 = time.perf_counter()

@@ -225,8 +225,8 @@ def expert_rung(tasks: list[str], episodes: int) -> str:
     window's handle where the model left it (closed, d = 0.01 m) and the opened window only from the first step
     on, so its reset state reads as 80 % progress. The goal term (progress without the reach term) is what must
     reach 1 at success."""
-    from harness.probe.policies import scripted_expert
     from tasks import get_task
+    from tasks.metaworld.expert import scripted_expert
     from tasks.metaworld.progress import ORACLES, REACH_WEIGHT, reach_progress
 
     lines = ["| task | episodes | success at the final step | success at some step | progress at step 1 | "

@@ -33,8 +33,8 @@ STAGES = (0.0, 0.25, 0.5, 0.75, 1.01)
 
 def episodes_states(task: str, episodes: int, expert: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(states float32[N, 39], episode index int[N], success float[N]) of expert or random episodes."""
-    from harness.probe.policies import scripted_expert
     from tasks import get_task
+    from tasks.metaworld.expert import scripted_expert
 
     spec = get_task("cw10", task)
     policy = scripted_expert(task)

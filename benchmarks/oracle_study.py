@@ -2,7 +2,7 @@
 null VLM not?
 
 Runs grid ``oracle`` (`experiments.grids`): TQC-Sparse, MVR-Sparse with the synthetic oracle (CW10's success
-geometry, `tasks.metaworld.progress`) and with the null VLM (``vlm.synthetic_progress=null``: U(0, 1) per
+geometry, `tasks.metaworld.progress`) and with the null VLM (``synthetic.progress=null``: U(0, 1) per
 segment, no task knowledge), MVR-no-reg-Sparse with the oracle; view bias 0.3 on az000, noise 0.05;
 window-close and handle-press-side, seeds 0-2. Reduced agent settings (the same for every arm; `REDUCED`)
 so that 24 runs of 10^5 steps fit on a 2-core machine. Then the harness's report (IQM and 95% stratified

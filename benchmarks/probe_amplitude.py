@@ -26,9 +26,9 @@ from runtime.runs.io import atomic_write_text  # noqa: E402
 
 TASK = "window-close"
 OUT = ROOT / "reports" / "examples" / "probe"
-UNITS = {"cosine": {"vlm.synthetic_noise": 0.002},
-         "unit": {"vlm.synthetic_offset": 0.0, "vlm.synthetic_span": 1.0, "vlm.synthetic_clip_angle": 0.0,
-                  "vlm.synthetic_noise": 0.05}}
+UNITS = {"cosine": {"synthetic.noise": 0.002},
+         "unit": {"synthetic.offset": 0.0, "synthetic.span": 1.0, "synthetic.clip_angle": 0.0,
+                  "synthetic.noise": 0.05}}
 ARMS = (("vlm-rm", "default (w = 1, standardised fit)", {}),
         ("vlm-rm", "w = 1, raw MSE fit", {"vlm_rm.standardize_targets": False}),
         ("vlm-rm", "earlier default (w = 0.1, raw MSE fit)",

@@ -35,8 +35,8 @@ from harness.probe.scoring import ALL_VIEWS  # noqa: E402
 from reports.tabular import SimpleTable  # noqa: E402
 from runtime.runs.io import atomic_write_text  # noqa: E402
 
-SCORERS = {"oracle": {}, "biased": {"vlm.synthetic_bias": "az000=0.012,az090=-0.008", "vlm.synthetic_noise": 0.002}}
-NULL = {"vlm.synthetic_progress": "null"}
+SCORERS = {"oracle": {}, "biased": {"synthetic.bias": "az000=0.012,az090=-0.008", "synthetic.noise": 0.002}}
+NULL = {"synthetic.progress": "null"}
 METRICS = ("spearman_progress", "spearman_return", "auroc", "pairs", "step_corr", "view_spread")
 TITLES = ("Spearman (progress)", "Spearman (return)", "AUROC (success)", "pairs like progress", "per-step r",
           "view spread")

@@ -40,7 +40,7 @@ GPU_TFLOPS = (150.0, 400.0)
 class ZeroEncoder:
     """Stands in for a video backbone: takes the rendered clips, returns zero embeddings (only rendering is timed)."""
 
-    is_synthetic = False
+    scores_states = False
     display_name = "zero encoder (timing stand-in)"
     frames_per_clip = 8
 

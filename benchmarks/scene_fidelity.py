@@ -30,7 +30,6 @@ from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
 
 import tasks  # noqa: E402
 from core.rendering import SceneRenderer  # noqa: E402
-from runtime.config import EnvConfig  # noqa: E402
 from runtime.envs import TrackedEnv  # noqa: E402
 
 SIZE = 224
@@ -105,7 +104,7 @@ def main() -> None:
           "before: worst max diff |\n|---|---:|---:|---:|---:|---:|")
     t0 = time.time()
     for name in names:
-        task = tasks.get_task(args.suite, name).configured(EnvConfig())
+        task = tasks.get_task(args.suite, name).configured()
         m = measure(task, args.steps, args.view, args.steps * args.episodes)
         print(f"| {name} | {m['episodes']} | {m['scene_ok']} | {m['scene_max']} | {m['before_ok']} | "
               f"{m['before_max']} |", flush=True)

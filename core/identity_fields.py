@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping
-from dataclasses import MISSING, dataclass, fields, is_dataclass
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass
 from functools import cache
 from types import MappingProxyType
 from typing import Any, Literal
@@ -21,6 +21,8 @@ from core.config import type_hints
 
 IDENTITY = "identity"
 """The ``metadata`` key of a field's `Identity`."""
+MOVED_FROM = "moved_from"
+"""The ``metadata`` key of the dotted key a moved field had before (`moved`)."""
 
 
 class _Sentinel:
@@ -78,6 +80,12 @@ def only_when(key: str, value: Any = SET) -> Mapping[str, Identity]:
     return _declare(Identity("always", when=((key, value),)))
 
 
+def moved(old_key: str, rule: Mapping[str, Identity]) -> Mapping[str, Any]:
+    """A field moved from ``old_key``: it enters a run's identity under ``old_key`` with ``rule`` (ALWAYS, since(...)),
+    so every id holds; configs, ``--set`` and stored configs that name ``old_key`` are read as this field."""
+    return MappingProxyType({**rule, MOVED_FROM: old_key})
+
+
 def _as_json(value: Any) -> Any:
     """``value`` as it reads in a stored config (tuples become lists), which is what a rule compares with."""
     return value if value is DEFAULT else json.loads(json.dumps(value))
@@ -102,6 +110,18 @@ class IdentityRules:
     keys: Mapping[str, Identity]
     sections: Mapping[str, Identity]
     undeclared: tuple[str, ...]
+    old_keys: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
+    """A moved field's key -> the key it enters the identity under (its old one, `moved`)."""
+
+    @property
+    def new_keys(self) -> dict[str, str]:
+        """Old key -> the moved field's key today (how a config naming the old key is read)."""
+        return {old: new for new, old in self.old_keys.items()}
+
+    def canonical(self, flat: Mapping[str, Any]) -> dict[str, Any]:
+        """A flat config with every old key of a moved field renamed to its key today (today's key wins a tie)."""
+        new = self.new_keys
+        return {new.get(k, k): v for k, v in flat.items() if not (k in new and new[k] in flat)}
 
     def rule(self, key: str) -> Identity:
         """A key's rule; a key no field holds (a stored config's older key) enters as it always did: at every value,
@@ -112,8 +132,11 @@ class IdentityRules:
         return Identity("always") if prefix is None else _nest(self.sections[prefix], Identity("always"))
 
     def select(self, flat: Mapping[str, Any]) -> dict[str, Any]:
-        """The keys of a flat config that enter its identity, sorted."""
-        return {k: v for k, v in sorted(flat.items()) if self.rule(k).admits(v, flat)}
+        """The keys of a flat config (today's keys or old ones) that enter its identity, under the key each entered
+        with before any move, sorted."""
+        flat = self.canonical(flat)
+        chosen = {self.old_keys.get(k, k): v for k, v in flat.items() if self.rule(k).admits(v, flat)}
+        return dict(sorted(chosen.items()))
 
 
 def _nest(outer: Identity, inner: Identity) -> Identity:
@@ -129,6 +152,7 @@ def identity_rules(cls: type) -> IdentityRules:
     keys: dict[str, Identity] = {}
     sections: dict[str, Identity] = {}
     undeclared: list[str] = []
+    old_keys: dict[str, str] = {}
 
     def walk(klass: type, prefix: str, outer: Identity) -> None:
         hints = type_hints(klass)
@@ -141,6 +165,8 @@ def identity_rules(cls: type) -> IdentityRules:
                 continue
             if own is None and outer.enters != "never":
                 undeclared.append(key)
+            if MOVED_FROM in f.metadata:
+                old_keys[key] = str(f.metadata[MOVED_FROM])
             rule = own or Identity("away")
             if rule.legacy is DEFAULT:  # a field without a default (none yet) is always set, so always enters
                 value = _default(f)
@@ -149,4 +175,5 @@ def identity_rules(cls: type) -> IdentityRules:
             keys[key] = _nest(outer, rule)
 
     walk(cls, "", Identity("always"))
-    return IdentityRules(MappingProxyType(keys), MappingProxyType(sections), tuple(undeclared))
+    return IdentityRules(MappingProxyType(keys), MappingProxyType(sections), tuple(undeclared),
+                         MappingProxyType(old_keys))

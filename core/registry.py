@@ -57,6 +57,11 @@ class Registry(Generic[T]):
         self._entries[name] = Entry(name, obj, description)
         return obj
 
+    def remove(self, name: str) -> None:
+        """Drop a registration (one a test or a user's package made at run time); unknown names list the valid ones."""
+        self.get(name)
+        del self._entries[name]
+
     def decorator(self, name: str, description: str = "") -> Callable[[T], T]:
         """`@registry.decorator("name", "what it is")` registers the decorated object."""
         return lambda obj: self.register(name, obj, description)

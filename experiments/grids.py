@@ -82,13 +82,13 @@ the only difference between the two columns (``simba-tqc`` would change the lear
 ORACLE_TASKS = ("window-close", "handle-press-side")
 """CW10 tasks of the oracle study (grid ``oracle``): two that sparse TQC does not learn in 10^5 steps."""
 ORACLE_SEEDS = (0, 1, 2)
-UNIT_INSTRUMENT = (("vlm.synthetic_offset", 0.0), ("vlm.synthetic_span", 1.0), ("vlm.synthetic_clip_angle", 0.0))
+UNIT_INSTRUMENT = (("synthetic.offset", 0.0), ("synthetic.span", 1.0), ("synthetic.clip_angle", 0.0))
 """The synthetic instrument in its earlier units: scores 0..1 (plus the bias), not a real VLM's cosine range."""
 PAPER_LITERAL_MVR = (("mvr.temperature", 1.0), ("mvr.score_scale", 1.0), ("mvr.reward_clip", 0.0),
                      ("mvr.min_updates", 0))
 """MVR at the paper-literal calibration (MVR's ``paper-literal`` variant's values but the epoch cap, which the
 studies set themselves)."""
-ORACLE_VLM = (("vlm.backbone", "synthetic"), ("vlm.synthetic_bias", "az000=0.3"), ("vlm.synthetic_noise", 0.05),
+ORACLE_VLM = (("vlm.backbone", "synthetic"), ("synthetic.bias", "az000=0.3"), ("synthetic.noise", 0.05),
               *UNIT_INSTRUMENT)
 """The oracle study's and the first ladder's VLM: the synthetic instrument in its 0..1 units, a 0.3 score bias on
 one view (az000), noise 0.05. Those studies ran MVR at the paper-literal calibration (`PAPER_LITERAL_MVR`); both
@@ -127,7 +127,7 @@ def _ladder() -> tuple[Block, ...]:
         blocks += [_rung(task, seeds, "task-only", None), _rung(task, seeds, "task-only", "sparse"),  # A, B
                    _rung(task, seeds, "oracle", "sparse", axes=(("oracle.weight", LADDER_WEIGHTS),)),  # C
                    _rung(task, seeds, "mvr", "sparse", sets=LADDER_MVR,                                 # D, E
-                         axes=(("vlm.synthetic_progress", ("task", "null")),)),
+                         axes=(("synthetic.progress", ("task", "null")),)),
                    _rung(task, seeds[:3], "mvr", None, sets=LADDER_MVR)]                                # F
     # D at w = 1 (the scale C needs, if it does), window-close only
     blocks.append(_rung("window-close", (0, 1, 2), "mvr", "sparse", axes=(("mvr.weight", (1.0,)),), sets=LADDER_MVR))
@@ -169,11 +169,11 @@ def _code_ladder() -> tuple[Block, ...]:
                    _rung(task, wide, "mvr", "sparse", sets=CLEAN_ORACLE,                                # frozen
                          axes=(("reward_from", (frozen_reward(task),)),)),
                    _rung(task, narrow, "mvr", "sparse", sets=CLEAN_ORACLE,                              # E
-                         axes=(("vlm.synthetic_progress", ("null",)),))]
+                         axes=(("synthetic.progress", ("null",)),))]
         if full:
             blocks += [_rung(task, narrow, "mvr", "sparse", sets=(*CLEAN_ORACLE,                       # D-biased
-                                                                    ("vlm.synthetic_noise", BIASED_ORACLE_NOISE)),
-                             axes=(("vlm.synthetic_bias", (BIASED_ORACLE_BIAS,)),)),
+                                                                    ("synthetic.noise", BIASED_ORACLE_NOISE)),
+                             axes=(("synthetic.bias", (BIASED_ORACLE_BIAS,)),)),
                        _rung(task, narrow, "mvr", "sparse", axes=(("mvr.score_scale", (1.0,)),),         # D-paper
                              sets=(*(kv for kv in LADDER_MVR if kv[0] != "mvr.score_scale"), ("mvr.max_epochs", 10))),
                        _rung(task, narrow, "mvr", None, sets=CLEAN_ORACLE)]                              # F
@@ -234,7 +234,7 @@ GRIDS: dict[str, Grid] = {g.name: g for g in (
          "the synthetic oracle and with a null VLM, MVR-no-reg-Sparse with the oracle (view bias 0.3 on az000, "
          "noise 0.05), window-close and handle-press-side, 3 seeds",
          (_oracle("task-only", "sparse"),
-          _oracle("mvr", "sparse", axes=(("vlm.synthetic_progress", ("task", "null")),)),
+          _oracle("mvr", "sparse", axes=(("synthetic.progress", ("task", "null")),)),
           _oracle("mvr", "no-reg-sparse")),
          "no paper table: the harness's end-to-end check (benchmarks/oracle_study.py)", in_paper=False),
     Grid("oracle-ladder", "Where a known-good signal is lost: TQC-Dense (A), TQC-Sparse (B), sparse + w*progress "

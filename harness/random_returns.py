@@ -22,14 +22,13 @@ from typing import Any
 import numpy as np
 
 from reports.normalisation import RANDOM_RETURNS
-from runtime.config import EnvConfig
 from runtime.runs import atomic_write_json, git_commit
 from tasks import get_task, suite_tasks
 
 
 def random_episode_returns(suite: str, task: str, episodes: int, seed: int = 0) -> list[float]:
     """Returns of ``episodes`` uniform-random episodes of ``suite/task`` (env seeds seed, seed + 1, ...)."""
-    spec = get_task(suite, task).configured(EnvConfig())
+    spec = get_task(suite, task).configured()
     env = spec.make_env(seed)
     rng = np.random.default_rng([seed, 0x52414E44])
     low, high = env.action_space.low, env.action_space.high
@@ -54,7 +53,7 @@ def measure(suite: str, tasks: Sequence[str], episodes: int, seed: int = 0, log:
     for task in tasks:
         t0 = time.time()
         returns = random_episode_returns(suite, task, episodes, seed)
-        spec = get_task(suite, task).configured(EnvConfig())
+        spec = get_task(suite, task).configured()
         table[f"{suite}/{task}"] = {"mean": round(float(np.mean(returns)), 3), "std": round(float(np.std(returns)), 3),
                                     "episodes": len(returns), "env_version": spec.env_version}
         log(f"{suite}/{task}: random return {np.mean(returns):.1f} ± {np.std(returns):.1f} "

@@ -124,12 +124,12 @@ def load_trained(path: Path, checkpoint: str | None = None, *, record_physics: b
         cfg = from_dict(read_json(run.config_path))
     except ConfigError as err:
         raise RunDirError(f"{run.config_path} does not load as a run config: {err}") from None
-    task = task_registry.get_task(cfg.suite, cfg.task).configured(cfg.env)
+    task = task_registry.get_task(cfg.suite, cfg.task).configured(cfg.suite_config)
+    if require_backbone and cfg.method_info.filming(cfg, task) is None:  # the declaration: nothing built yet
+        raise RunDirError(f"{path}: method {cfg.method!r} has no backbone, so there is no VLM signal to analyze")
+    ckpt, state = find_checkpoint(run, config_digest(cfg), checkpoint, log)  # bad input fails before any env exists
     parts = build_run_parts(cfg, task, loading=True, record_physics=record_physics)
     try:
-        if require_backbone and parts.method.filming is None:
-            raise RunDirError(f"{path}: method {cfg.method!r} has no backbone, so there is no VLM signal to analyze")
-        ckpt, state = find_checkpoint(run, config_digest(cfg), checkpoint, log)
         try:
             load_agent_and_method(parts.agent, parts.method, ckpt)
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:

@@ -1,23 +1,22 @@
 """The RewardMethod interface, the data a method receives, and what a method registers with.
 
 This is the only interface the runtime calls: `RewardMethod` (rewards, episodes, segments, updates, state) with
-its declarations as data (`Filming`: what it films; `RewardShape`: how its rewards reach the agent),
-`Episode`/`Segment`/`UpdateReport` (what flows between them), the hooks whose plumbing the runtime owns
-(`BatchReward`, `RelaySpec`, `AgentSpec`) and `MethodInfo` (a method's registration).
+its declarations as data (`Filming`: what it films; `RewardShape`: how its rewards reach the agent; both computed
+from the config and task by classmethods, so its registration answers without building it),
+`Episode`/`Segment`/`UpdateReport` (what flows between them) and the hooks whose plumbing the runtime owns
+(`BatchReward`, `RelaySpec`, `AgentSpec`); a method's registration is `methods.registration.MethodInfo`.
 Methods never import the runtime; they read the run's config through the attributes named in `RunView`.
 """
 
 from __future__ import annotations
 
-import importlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from core.config import ConfigError
-from core.registry import Registry, UnknownNameError
 from methods.cadence import RefitCadence
 from methods.run_view import RunView
 from tasks.base import TaskSpec
@@ -211,9 +210,10 @@ class RewardMethod:
 
     name: str = ""
     shape: RewardShape = RewardShape()
-    """How its rewards reach the agent (a subclass sets it, as a class attribute or in ``__init__``)."""
+    """How its rewards reach the agent: `declared_shape` of the run (a class attribute: its default)."""
     filming: Filming | None = None
-    """What it films; None: it renders nothing (no backbone is built, no physics states are recorded)."""
+    """What it films (`declared_filming` of the run); None: it renders nothing (no backbone is built, no physics
+    states are recorded)."""
     cadence: RefitCadence | None = None
     """When it refits (`methods.cadence`), for a method that refits on a schedule; the probe fits it once there."""
 
@@ -221,6 +221,21 @@ class RewardMethod:
         self.cfg, self.task = cfg, task
         self.config: Any = cfg.method_config
         """The method's own config section (``cfg.mvr`` for MVR; None for a method without one)."""
+        self.filming = self.declared_filming(cfg, task)
+        self.shape = self.declared_shape(cfg, task)
+
+    # --- static declarations: computed from the config and task alone, without building the method ---
+    @classmethod
+    def declared_filming(cls, cfg: RunView, task: TaskSpec) -> Filming | None:
+        """What the method films in this run, from the config and task alone (no model is built or loaded), so the
+        registration answers without constructing it; the class attribute `filming` by default."""
+        return cls.filming
+
+    @classmethod
+    def declared_shape(cls, cfg: RunView, task: TaskSpec) -> RewardShape:
+        """How its rewards reach the agent in this run, from the config and task alone (as `declared_filming`);
+        the class attribute `shape` by default."""
+        return cls.shape
 
     def reward(self, states: np.ndarray) -> np.ndarray:
         """r_VLM of a batch of states float32[B, obs_dim] -> float32[B] (vectorised). Only a method whose r_VLM
@@ -296,93 +311,3 @@ class RewardMethod:
     def reference_sequences(self) -> list[ReferenceSequence]:
         """The state sequences its reward compares against (MVR's D_ref), best first; [] by default."""
         return []
-
-
-AgentRule = Callable[[str | None, Any, int], AgentSpec | None]
-"""``(variant, method section, n_envs) -> AgentSpec | None``: which agent a variant trains, if not ``agent.name``."""
-
-
-@dataclass(frozen=True)
-class MethodInfo:
-    """A method's registration: everything the runtime and the sweeps need to know about it."""
-
-    name: str
-    target: type[RewardMethod] | str
-    """The RewardMethod class or its ``module:Class`` path, imported on first use of `cls` (a listing imports none)."""
-    config: type | None = None
-    """Its config section (a frozen dataclass whose ``SECTION`` names the dotted prefix), or None."""
-    variants: tuple[str, ...] = ()
-    """Its named variants (ablations)."""
-    title: str = ""
-    """Its column title in report tables (``MVR``, ``VLM-RM``)."""
-    description: str = ""
-    """One line for ``harness list methods``."""
-    agent: AgentRule | None = None
-    """Which agent a variant trains when not the run's ``agent.name`` (RoboCLIP original: PPO)."""
-    order: int = 0
-    """Registration order: the column order of report tables."""
-    presets: dict[str, dict[str, Any]] = field(default_factory=dict)
-    """Variant -> the config values it sets (dotted keys), applied after the agent preset and before the budget
-    preset, the config file and ``--set``, so config.json records what the variant ran with."""
-
-    @property
-    def cls(self) -> type[RewardMethod]:
-        """The RewardMethod class, built as ``cls(cfg, task)`` (imported now when registered by path)."""
-        if not isinstance(self.target, str):
-            return self.target
-        module, _, attr = self.target.partition(":")
-        return getattr(importlib.import_module(module), attr)
-
-    def preset(self, variant: str | None) -> dict[str, Any]:
-        """The config values ``variant`` sets ({} for none)."""
-        return dict(self.presets.get(variant, {})) if variant is not None else {}
-
-    @property
-    def section(self) -> str | None:
-        """The config section's key prefix (``mvr``), or None."""
-        return None if self.config is None else str(self.config.SECTION)  # type: ignore[attr-defined]
-
-    def check_variant(self, variant: str | None) -> None:
-        """Fail naming the valid variants when ``variant`` is not one of this method's."""
-        if variant is not None and variant not in self.variants:
-            raise UnknownNameError(f"variant of method {self.name!r}", variant, list(self.variants),
-                                   plural=f"variants of method {self.name!r}")
-
-    def agent_spec(self, variant: str | None, section: Any, n_envs: int) -> AgentSpec | None:
-        """The agent this variant trains instead of ``agent.name``, or None."""
-        return None if self.agent is None else self.agent(variant, section, n_envs)
-
-
-class MethodRegistry(Registry[MethodInfo]):
-    """``METHODS``: name -> `MethodInfo`, registered with the method's class and metadata."""
-
-    def __init__(self) -> None:
-        super().__init__("method")
-
-    def register(self, name: str, cls: type[RewardMethod] | str, description: str = "", *,  # type: ignore[override]
-                 config: type | None = None, variants: tuple[str, ...] = (), title: str = "",
-                 agent: AgentRule | None = None, presets: dict[str, dict[str, Any]] | None = None) -> MethodInfo:
-        """Register a method (its class, or its ``module:Class`` path to import on first use) with its config
-        section, variants (and the config values some of them set), report title and agent rule."""
-        if config is not None and not getattr(config, "SECTION", ""):
-            raise ValueError(f"method {name!r}: config class {config.__name__} needs a SECTION class variable")
-        unknown = sorted(set(presets or {}) - set(variants))
-        if unknown:
-            raise ValueError(f"method {name!r}: presets for {unknown}, which are not among its variants {variants}")
-        info = MethodInfo(name, cls, config, tuple(variants), title or name, description, agent, order=len(self),
-                          presets={k: dict(v) for k, v in (presets or {}).items()})
-        super().register(name, info, description)
-        return info
-
-    def unregister(self, name: str) -> None:
-        """Remove a registration (tests that register a toy method clean up with this)."""
-        self.get(name)
-        del self._entries[name]
-
-    def info(self, name: str) -> MethodInfo:
-        """The registration of ``name``; unknown names fail listing the registered ones."""
-        return self.get(name)
-
-    def infos(self) -> Iterator[MethodInfo]:
-        """Every registration, in registration order."""
-        return (e.obj for e in self.entries())

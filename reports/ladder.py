@@ -50,9 +50,9 @@ def arm(method: str, column: str) -> str:
         weight = [part for part in column.split("+") if part.startswith(("w=", "mvr.weight="))]
         if weight:  # (the first ladder's MVR at another w: no arm of this ladder)
             return f"D {weight[0].rpartition('.')[2]}"
-        for key, name in (("reward_from", "frozen"), ("null", "E"), ("synthetic_bias", "D-biased"),
-                          ("score_scale", "D-paper")):
-            if key in column:
+        for keys, name in ((("reward_from",), "frozen"), (("null",), "E"),
+                           (("synthetic_bias", "synthetic.bias"), "D-biased"), (("score_scale",), "D-paper")):
+            if any(key in column for key in keys):  # the bias under its old key (run labels) or today's
                 return name
         return "D"
     return "?"

@@ -22,7 +22,7 @@ from __future__ import annotations
 import base64
 import json
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -158,7 +158,7 @@ class EpisodeRecorder:
     def add_segment_score(self, start: int, length: int, view: str, score: float, backbone: str = "") -> None:
         """A backbone's score of the segment ``[start, start + length)`` seen from ``view``.
 
-        ``backbone``: pass ``backbone.display_name``, so a synthetic score reads as the test instrument it is.
+        ``backbone``: pass ``backbone.display_name``, so a test instrument's score reads as what it is.
         """
         self._write(SCORE_TOPIC, "mvr_harness.SegmentScore", int(start),
                     {"start": int(start), "length": int(length), "view": view, "score": float(score),
@@ -283,6 +283,16 @@ def list_recordings(run_dir: str | Path) -> list[Path]:
     return sorted(p for p in root.rglob("*.mcap") if p.is_file()) if root.is_dir() else []
 
 
+def suite_options(config: type | None, metadata: dict[str, str]) -> Any:
+    """The suite section a recording was made with: its ``suite`` entry, or (recordings before suites had sections)
+    the suite's fields found in its ``env`` entry; None where the suite has no section."""
+    if config is None:
+        return None
+    stored = json.loads(metadata.get("suite") or metadata.get("env") or "{}")
+    names = {f.name for f in fields(config)}
+    return config(**{k: v for k, v in stored.items() if k in names})
+
+
 def rerender(rec: Recording, views: Sequence[str] | None = None, model: Any = None) -> dict[str, np.ndarray]:
     """Draw a recording's frames again from its physics states and scene alone: view -> uint8[N, H, W, 3] at
     ``rec.frame_steps[view]`` (every recorded view by default), with the task, env and render settings its
@@ -290,7 +300,7 @@ def rerender(rec: Recording, views: Sequence[str] | None = None, model: Any = No
     ``model``: the task's MjModel when the caller has one (any scene: it is copied); else one is built."""
     import tasks as task_registry
     from core.rendering import SceneRenderer
-    from runtime.config import EnvConfig, RenderConfig
+    from runtime.config import RenderConfig
 
     if rec.physics_states is None:
         raise ValueError(f"{rec.path} holds no physics states: it cannot be re-rendered")
@@ -298,9 +308,9 @@ def rerender(rec: Recording, views: Sequence[str] | None = None, model: Any = No
         raise ValueError(f"{rec.path} holds no scene (it was recorded before episodes carried theirs): its states "
                          "would be drawn with other objects' placements")
     suite, _, name = rec.metadata.get("task", "").partition("/")
-    env_cfg = EnvConfig(**json.loads(rec.metadata["env"])) if "env" in rec.metadata else EnvConfig()
     render = RenderConfig(**json.loads(rec.metadata["render"])) if "render" in rec.metadata else RenderConfig()
-    task = task_registry.get_task(suite, name).configured(env_cfg)
+    task = task_registry.get_task(suite, name)
+    task = task.configured(suite_options(task_registry.get_suite(suite).config, rec.metadata))
     env = task.make_env(0) if model is None else None
     try:
         model = task.handles(env)[0] if env is not None else model

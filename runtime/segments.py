@@ -63,7 +63,7 @@ def segment_frame_indices(n_steps: int, length: int = DEFAULT_LENGTH, stride: in
 
 
 def segment_states(states: np.ndarray, length: int = DEFAULT_LENGTH, stride: int = DEFAULT_LENGTH) -> np.ndarray:
-    """float[S, length, dim]: the states of every full segment (what the synthetic backbone and MVR's f read)."""
+    """float[S, length, dim]: the states of every full segment (what a state-scoring backbone and MVR's f read)."""
     states = np.asarray(states)
     starts = segment_starts(len(states), length, stride)
     if not starts:

@@ -53,7 +53,7 @@ def train(cfg: RunConfig, force: bool = False, log: Any = print) -> RunResult:
 
     The run directory is locked while it trains (RunLocked, a RunDirError, when another process has it)."""
     check_devices(cfg)  # cuda without CUDA fails here, before a run directory exists
-    task = task_registry.get_task(cfg.suite, cfg.task).configured(cfg.env)  # a missing asset fails here, at once
+    task = task_registry.get_task(cfg.suite, cfg.task).configured(cfg.suite_config)  # a missing asset fails here
     check_views(cfg, task)  # a view the task's rig lacks fails before a run directory exists
     if cfg.steps is None:
         cfg = replace(cfg, steps=task.paper_budget)

@@ -16,10 +16,10 @@ import numpy as np
 
 from core.rendering import SceneRenderer
 from methods.base import Episode, Filming, Segment
-from runtime.config import RunConfig, parse_view_bias
+from runtime.config import RunConfig
 from runtime.segments import render_segments, segment_starts, segment_states
 from tasks.base import TaskSpec
-from vlm.backbones import make_backbone
+from vlm.backbones import backbone_options, make_backbone
 
 
 class VideoScorer:
@@ -31,18 +31,14 @@ class VideoScorer:
     def __init__(self, cfg: RunConfig, task: TaskSpec, backbone: str, model: Any, *, length: int = 64,
                  stride: int = 64, run_dir: Path | None = None, record: bool = False,
                  options: dict[str, Any] | None = None, align: str = "start") -> None:
-        """``length`` 0: one clip per whole episode; ``stride`` 0: the clip length; ``align``: a FRAME_ALIGNS entry."""
+        """``length`` 0: one clip per whole episode; ``stride`` 0: the clip length; ``align``: a FRAME_ALIGNS entry;
+        the backbone's keyword options: its registered section's (`backbone_options`), then ``options``."""
         self.cfg, self.task, self.model = cfg, task, model
         self.length, self.stride, self.align = length, stride, align
-        options = dict(options or {})
-        if backbone == "synthetic":  # the synthetic instrument takes only its own options
-            v = cfg.vlm
-            options = {"view_bias": parse_view_bias(v.synthetic_bias), "noise": v.synthetic_noise, "seed": cfg.seed,
-                       "null": v.synthetic_progress == "null", "offset": v.synthetic_offset,
-                       "scale": v.synthetic_span, "clip_angle": v.synthetic_clip_angle}
+        options = {**backbone_options(backbone, cfg), **(options or {})}  # its own section's, then the method's
         self.backbone = make_backbone(backbone, device=cfg.vlm.device, batch_size=cfg.vlm.batch_size,
                                       weights=cfg.vlm.weights, task=task, **options)
-        self.text = None if self.backbone.is_synthetic else self.backbone.prompt_embedding(task.prompt)
+        self.text = None if self.scores_states else self.backbone.prompt_embedding(task.prompt)
         self._renderer: SceneRenderer | None = None
         self.run_dir, self.record = run_dir, record
         self.frames_rendered = 0
@@ -56,6 +52,12 @@ class VideoScorer:
                    run_dir=run_dir, record=record, options=dict(filming.options), align=filming.frame_align)
 
     @property
+    def scores_states(self) -> bool:
+        """Whether the backbone scores segments' states (`VideoTextBackbone.scores_states`), so nothing is rendered
+        nor any prompt encoded; a duck-typed stand-in without the attribute scores frames."""
+        return bool(getattr(self.backbone, "scores_states", False))
+
+    @property
     def renderer(self) -> SceneRenderer:
         if self._renderer is None:
             r = self.cfg.render
@@ -66,7 +68,7 @@ class VideoScorer:
         """Segments of ``ep`` from each of ``views`` (several views: the all-view ablation, cost x views)."""
         length = self.length or len(ep.observations)
         stride = self.stride or length
-        if length < 1 or (not self.backbone.is_synthetic and length < self.backbone.frames_per_clip):
+        if length < 1 or (not self.scores_states and length < self.backbone.frames_per_clip):
             return []  # too short for one clip of the backbone's frames
         states = segment_states(ep.observations, length, stride)
         starts = segment_starts(len(ep.observations), length, stride)
@@ -74,8 +76,8 @@ class VideoScorer:
             return []
         out: list[Segment] = []
         frames = None
-        if self.backbone.is_synthetic:
-            scored = {v: self.backbone.encode_states(states, v) for v in views}  # type: ignore[attr-defined]
+        if self.scores_states:
+            scored = {v: self.backbone.encode_states(states, v) for v in views}
         else:
             if ep.physics is None:
                 raise RuntimeError("this episode carries no physics states: the method must declare its filming")
@@ -85,7 +87,7 @@ class VideoScorer:
             scored = {}
             for v in views:
                 emb = self.backbone.encode_video(frames[v].frames)
-                scored[v] = (emb, self.backbone.similarity(emb, self.text))  # type: ignore[arg-type]  # (None: synthetic)
+                scored[v] = (emb, self.backbone.similarity(emb, self.text))  # type: ignore[arg-type]  # (None: states)
                 self.frames_rendered += int(frames[v].frames.shape[0] * frames[v].frames.shape[1])
                 self.clips_encoded += len(emb)
         for v in views:
@@ -109,11 +111,12 @@ class VideoScorer:
                        segment_scores=scores,
                        metadata={"task": self.task.key, "prompt": self.task.prompt, "backbone": name,
                                  "end_step": str(ep.end_step), "env": json.dumps(asdict(self.cfg.env)),
+                                 "suite": json.dumps(asdict(self.cfg.suite_config) if self.cfg.suite_config else {}),
                                  "render": json.dumps({"width": r.width, "height": r.height, "visual": r.visual})})
 
     def state_dict(self) -> dict[str, Any]:
-        """What shapes the scorer's future beyond the method: its backbone's state (the synthetic noise generator;
-        stateless VLMs: empty) and its counters."""
+        """What shapes the scorer's future beyond the method: its backbone's state (a seeded generator's; stateless
+        VLMs: empty) and its counters."""
         return {"backbone": self.backbone.state_dict(), "frames_rendered": self.frames_rendered,
                 "clips_encoded": self.clips_encoded}
 

@@ -64,13 +64,13 @@ class TaskSpec:
     order: int = 0
     """Row position in the suite's report tables (the paper's table order); ties fall back to the name."""
     configure: Callable[[TaskSpec, Any], TaskSpec] | None = None
-    """``configure(spec, env_cfg) -> TaskSpec``: the task as a run's env config builds it (e.g. the humanoid
-    suite's ``h1_model``); None: the suite has no env options. Call it through `configured`."""
+    """``configure(spec, options) -> TaskSpec``: the task as its suite's config section (``options``, e.g. the
+    humanoid suite's ``h1_model``) builds it; None: the suite has no options. Call it through `configured`."""
 
-    def configured(self, env_cfg: Any) -> TaskSpec:
-        """This task with a run's env config applied (its ``make_env`` and ``env_version`` follow the options);
-        itself where the suite reads no env options. May raise where a needed asset is missing."""
-        return self if self.configure is None else self.configure(self, env_cfg)
+    def configured(self, options: Any = None) -> TaskSpec:
+        """This task with a run's suite section applied (its ``make_env`` and ``env_version`` follow the options;
+        None: the section's defaults); itself where the suite has no options. May raise where an asset is missing."""
+        return self if self.configure is None else self.configure(self, options)
 
     @property
     def key(self) -> str:

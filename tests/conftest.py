@@ -84,10 +84,13 @@ class ToyConfig:
 class Toy(RewardMethod):
     """r_VLM = gain * tanh(s_0): the gain grows by one at every update; a fixed bonus ends each episode."""
 
+    @classmethod
+    def declared_shape(cls, cfg: Any, task: Any) -> RewardShape:
+        c = cfg.method_config
+        return RewardShape(weight=c.weight, per_step=True, task_reward_scale=c.task_scale, episode_bonus=True)
+
     def __init__(self, cfg: Any, task: Any) -> None:
         super().__init__(cfg, task)
-        self.shape = RewardShape(weight=self.config.weight, per_step=True, task_reward_scale=self.config.task_scale,
-                                 episode_bonus=True)
         self.gain = 2.0 if cfg.variant == "double" else 1.0
         self.next_update = self.config.update_every
         self.episodes = 0
@@ -126,16 +129,16 @@ class Toy(RewardMethod):
 def registered_toy() -> Iterator[Any]:
     """The toy method registered as ``toy`` inside the block (for fixtures wider than one test)."""
     from methods import METHODS
-    from runtime.config import config_class
+    from runtime.config.run import forget_config_classes
 
     METHODS.register("toy", Toy, config=ToyConfig, variants=("double",), title="Toy",
                      description="a method defined in a test")
-    config_class.cache_clear()
+    forget_config_classes()
     try:
         yield METHODS.info("toy")
     finally:
         METHODS.unregister("toy")
-        config_class.cache_clear()
+        forget_config_classes()
 
 
 @pytest.fixture

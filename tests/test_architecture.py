@@ -186,3 +186,31 @@ def test_no_benchmark_imports_another_benchmark_script():
                 [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else []
             bad += [f"{path.name}:{node.lineno} imports {n}" for n in names if n.split(".")[0] in scripts]
     assert bad == []
+
+
+SUITE_DEFAULTS = {"runtime/config/run.py", "harness/cli.py", "harness/probe/command.py", "harness/probe/run.py",
+                  "harness/random_returns.py", "harness/sweep/values.py"}
+"""Where the default suite is written: the run config's ``suite`` and the command line's (``--suite``, a sweep
+without tasks)."""
+
+
+def test_nothing_outside_the_suite_packages_names_a_suite():
+    """A suite is one registration (`tasks.suite.Suite`): no string in core, vlm, methods, runtime or harness is a
+    suite's name, except the command line's defaults (the paper's grids in experiments/ and the CW10 studies in
+    reports/ and benchmarks/ name theirs by design)."""
+    import tasks
+
+    names = set(tasks.SUITES.names())
+    hits = []
+    for folder in ("core", "vlm", "methods", "runtime", "harness"):
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            tree = ast.parse(path.read_text(), rel)
+            docstrings = {id(n.body[0].value) for n in ast.walk(tree)
+                          if isinstance(n, ast.FunctionDef | ast.ClassDef | ast.Module | ast.AsyncFunctionDef)
+                          and n.body and isinstance(n.body[0], ast.Expr)}
+            for node in ast.walk(tree):
+                if (isinstance(node, ast.Constant) and node.value in names and id(node) not in docstrings
+                        and rel not in SUITE_DEFAULTS):
+                    hits.append(f"{rel}:{node.lineno}: {node.value!r}")
+    assert hits == []

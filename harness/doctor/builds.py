@@ -66,16 +66,17 @@ def probe_runs(facts: Facts) -> None:
             facts.internals_checked, facts.internals_missing = check_internals(
                 [model, model.policy, model.replay_buffer])
 
-    def env(suite: str, task: str) -> Callable[[], None]:
-        def build() -> None:
-            import tasks
-            from runtime.config import EnvConfig
+    import tasks
+    from runtime.config import RunConfig
 
-            e = tasks.get_task(suite, task).configured(EnvConfig()).make_env(0)
+    def env(spec: tasks.TaskSpec) -> Callable[[], None]:
+        def build() -> None:
+            e = spec.configured().make_env(0)
             e.reset(seed=0)
             e.close()
 
         return build
 
-    _timed(facts, "env cw10/window-close", env("cw10", "window-close"))
-    _timed(facts, "env humanoid/stand", env("humanoid", "stand"))
+    for suite in tasks.SUITES.names():  # a default run's task, else the suite's first
+        name = RunConfig.task if suite == RunConfig.suite else tasks.suite_tasks(suite)[0].name
+        _timed(facts, f"env {suite}/{name}", env(tasks.get_task(suite, name)))

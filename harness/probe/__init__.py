@@ -7,6 +7,6 @@ signal (`metrics`); `run` ties them to a config or a trained run; `report` write
 """
 
 from harness.probe.run import ProbeResult, probe
-from harness.probe.sets import RECIPES, ProbeEpisode, ProbeRecipe, ProbeSet, probe_set
+from harness.probe.sets import ProbeEpisode, ProbeRecipe, ProbeSet, default_recipe, probe_set
 
-__all__ = ["RECIPES", "ProbeEpisode", "ProbeRecipe", "ProbeResult", "ProbeSet", "probe", "probe_set"]
+__all__ = ["default_recipe", "ProbeEpisode", "ProbeRecipe", "ProbeResult", "ProbeSet", "probe", "probe_set"]

@@ -11,7 +11,7 @@ from core.config import parse_set_args
 EPILOG = """examples:
   harness probe --suite cw10 --task window-close --method mvr --backbone synthetic
   harness probe --suite cw10 --method vlm-rm --backbone clip:ViT-B-32/openai --out probe/vlm-rm
-  harness probe --task window-close --method mvr --set vlm.synthetic_progress=null      # the null reference
+  harness probe --task window-close --method mvr --set synthetic.progress=null         # the null reference
   harness probe --checkpoint runs/cw10/window-close/mvr/seed0        # + the run's learned f and r_VLM
 
 Probe sets (scripted experts, the expert stopped early and with action noise, random actions) are played once

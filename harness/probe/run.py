@@ -23,14 +23,13 @@ from core.state_io import save_tree
 from harness.probe.amplitude import Amplitude, amplitude
 from harness.probe.report import summary_line
 from harness.probe.scoring import Signal, SignalRow, film, learned, measure_all
-from harness.probe.sets import RECIPES, ProbeRecipe, ProbeSet, cache_path, probe_set
+from harness.probe.sets import ProbeRecipe, ProbeSet, cache_path, default_recipe, probe_set
 from methods import METHODS
 from runtime.config import RunConfig, resolve_config
 from runtime.run_parts import build_method
 from runtime.shaping import Shaping
 from runtime.video import VideoScorer
 from tasks.base import TaskSpec
-from vlm.backbones.synthetic import SyntheticBackbone
 
 Log = Callable[[str], Any]
 
@@ -71,17 +70,9 @@ class ProbeResult:
 
 
 def filming_methods() -> list[str]:
-    """The registered methods that film (the ones with a video signal to probe)."""
-    out = []
-    for info in METHODS.infos():
-        try:
-            cfg = resolve_config({"method": info.name, "vlm.backbone": "synthetic"})
-            task = task_registry.get_task(cfg.suite, cfg.task)
-            if build_method(cfg, task).filming is not None:
-                out.append(info.name)
-        except Exception:  # noqa: BLE001  (a method that cannot be built here is not listed)
-            continue
-    return out
+    """The registered methods that film (the ones with a video signal to probe), read from their registrations'
+    ``films`` declaration: nothing is imported or built."""
+    return [info.name for info in METHODS.infos() if info.films]
 
 
 def task_stream(seed: int, task_key: str) -> list[int]:
@@ -98,25 +89,26 @@ def compiled_model(task: TaskSpec) -> Any:
         env.close()
 
 
-def _play(args: tuple[str, str, dict[str, Any], ProbeRecipe, str | None, bool]) -> str:
-    suite, name, env_cfg, recipe, root, refresh = args
-    from runtime.config.sections import EnvConfig
-
-    task = task_registry.get_task(suite, name).configured(EnvConfig(**env_cfg))
+def _play(args: tuple[str, str, dict[str, Any] | None, ProbeRecipe, str | None, bool]) -> str:
+    suite, name, options, recipe, root, refresh = args
+    config = task_registry.get_suite(suite).config
+    task = task_registry.get_task(suite, name).configured(None if config is None or options is None
+                                                          else config(**options))
     probe_set(task, recipe, root=Path(root) if root else None, refresh=refresh, log=lambda _: None)
     return task.key
 
 
-def prepare_sets(specs: Sequence[TaskSpec], env_cfg: Any, recipe: ProbeRecipe | None, root: Path | None,
+def prepare_sets(specs: Sequence[TaskSpec], options: Any, recipe: ProbeRecipe | None, root: Path | None,
                  refresh: bool, workers: int, log: Log) -> None:
     """Play every missing probe set first, ``workers`` tasks at a time (each set is one process's work)."""
     from dataclasses import asdict
 
-    todo = [t for t in specs if refresh or not cache_path(t, recipe or RECIPES[t.suite], root).is_file()]
+    todo = [t for t in specs if refresh or not cache_path(t, recipe or default_recipe(t.suite), root).is_file()]
     if not todo or workers <= 1:
         return
     log(f"[probe] playing {len(todo)} probe set(s) in {min(workers, len(todo))} processes (cached afterwards)")
-    jobs = [(t.suite, t.name, asdict(env_cfg), recipe or RECIPES[t.suite], str(root) if root else None, refresh)
+    opts = None if options is None else asdict(options)
+    jobs = [(t.suite, t.name, opts, recipe or default_recipe(t.suite), str(root) if root else None, refresh)
             for t in todo]
     import multiprocessing as mp
 
@@ -143,20 +135,20 @@ def probe(*, suite: str = "cw10", tasks: Sequence[str] | None = None, method: st
     cfgs = []
     for name in names:
         cfg = resolve_config({**overrides, "task": name})
-        task = task_registry.get_task(suite, name).configured(cfg.env)
+        task = task_registry.get_task(suite, name).configured(cfg.suite_config)
         cfgs.append((cfg, replace(task, prompt=prompt) if prompt else task))
     t0 = time.perf_counter()
-    prepare_sets([t for _, t in cfgs], cfgs[0][0].env, recipe, cache, refresh,
+    prepare_sets([t for _, t in cfgs], cfgs[0][0].suite_config, recipe, cache, refresh,
                  workers if workers is not None else min(len(cfgs), os.cpu_count() or 1), log)
     result = ProbeResult("")
     for cfg, task in cfgs:
-        m = build_method(cfg, task)
-        if m.filming is None:
+        filming = cfg.method_info.filming(cfg, task)  # the declaration: nothing is built for a method that films none
+        if filming is None:
             raise ConfigError(f"method {cfg.method!r} films nothing, so it has no video signal to probe; methods "
                               f"that film: {', '.join(filming_methods())}")
-        scorer = VideoScorer.filming(cfg, task, m.filming, None)
-        if isinstance(scorer.backbone, SyntheticBackbone):  # each task its own draws: ten null rows, ten replicates
-            scorer.backbone.reseed(task_stream(cfg.seed, task.key))
+        m = build_method(cfg, task)
+        scorer = VideoScorer.filming(cfg, task, filming, None)
+        scorer.backbone.reseed(task_stream(cfg.seed, task.key))  # each task its own draws: ten null rows, replicates
         if scorer.backbone.needs_frames:  # the model is only for rendering; building it costs an env (~0.7 s)
             scorer.model = compiled_model(task)
         try:

@@ -10,7 +10,6 @@ task and its env version.
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import math
@@ -22,13 +21,12 @@ from typing import Any
 import numpy as np
 
 from core.fetch import cache_root
-from harness.probe.policies import Behaviour, ExpertPolicy, Policy, hold_policy, keyframe_action, random_policy
+from harness.probe.policies import Behaviour, Policy, hold_policy, random_policy
 from runtime.envs import TrackedEnv
 from runtime.runs.io import atomic_write_bytes
+from tasks import get_suite
 from tasks.base import TaskSpec
-
-PROBE_FORMAT = 1
-"""Version of the cached file layout and of the generators: a change makes new cache keys."""
+from tasks.suite import PROBE_FORMAT, ExpertFactory, ProbeKit, ProbeRecipe
 
 
 @dataclass
@@ -80,47 +78,21 @@ class ProbeEpisode:
         return float(np.mean(self.progress, dtype=np.float64)) if self.length else math.nan
 
 
-@dataclass(frozen=True)
-class ProbeRecipe:
-    """Which episodes a task's probe set holds (`RECIPES` has one per suite)."""
+def probe_kit(suite: str) -> ProbeKit:
+    """The probe kit a suite registered (`tasks.suite.Suite.probe`); a suite without one fails saying so."""
+    kit = get_suite(suite).probe
+    if kit is None:
+        from tasks import SUITES
 
-    experts: int = 3
-    """CW10: successful scripted-expert episodes (seeds tried in turn from ``seed``; failed tries are kept as
-    ``expert-failed`` near misses)."""
-    expert_tries: int = 12
-    """CW10: at most this many seeds are tried for the experts."""
-    stops: tuple[float, ...] = (0.3, 0.6, 0.9)
-    """CW10: the expert stopped at these fractions of its first-success step (partial progress, near misses)."""
-    stopped_seeds: int = 2
-    """CW10: on the first this-many expert seeds."""
-    noises: tuple[float, ...] = (0.5, 1.5)
-    """Gaussian action-noise levels of the noisy expert (humanoid: of the keyframe hold)."""
-    noisy_seeds: int = 2
-    """Episodes per noise level."""
-    random: int = 3
-    """Uniform-random-action episodes."""
-    passive: int = 0
-    """Humanoid: zero-action episodes."""
-    holds: int = 0
-    """Humanoid: keyframe-hold episodes."""
-    seed: int = 1000
-    """First env seed (probe seeds stay clear of training seeds 0, 1, 2, ... and their eval offsets)."""
-    max_steps: int | None = None
-    """Steps per episode (None: the task's own episode length; shorter: tests)."""
-
-    def key(self, task: TaskSpec) -> str:
-        """The cache key of this recipe on ``task`` (16 hex digits)."""
-        text = json.dumps({"format": PROBE_FORMAT, "task": task.key, "env": task.env_version, **asdict(self)},
-                          sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+        with_kit = [n for n in SUITES.names() if SUITES.get(n).probe is not None]
+        raise KeyError(f"suite {suite!r} registers no probe kit (Suite.probe); probe sets exist for: "
+                       f"{', '.join(with_kit)}")
+    return kit
 
 
-RECIPES: dict[str, ProbeRecipe] = {
-    "cw10": ProbeRecipe(),
-    "humanoid": ProbeRecipe(experts=0, stops=(), noises=(0.1, 0.3), noisy_seeds=1, random=2, passive=1, holds=2),
-}
-"""The default recipe of each suite. Humanoid has no scripted expert: its set is the weaker one (nothing
-succeeds; the task's reward and progress are the ground truth)."""
+def default_recipe(suite: str) -> ProbeRecipe:
+    """The recipe a suite's probe plays by default (`ProbeKit.recipe`)."""
+    return probe_kit(suite).recipe
 
 
 @dataclass
@@ -179,8 +151,9 @@ def first_success(ep: ProbeEpisode) -> int | None:
     return int(hits[0]) if len(hits) else None
 
 
-def cw10_set(task: TaskSpec, recipe: ProbeRecipe, wrap: Wrap | None = None) -> ProbeSet:
-    """CW10: scripted experts (successes), the expert stopped early, the noisy expert, random actions."""
+def expert_set(task: TaskSpec, recipe: ProbeRecipe, expert: ExpertFactory, wrap: Wrap | None = None) -> ProbeSet:
+    """An expert-led set (a suite with a scripted expert, CW10): experts (successes), the expert stopped early, the
+    noisy expert, random actions."""
     steps = recipe.max_steps
     out: list[ProbeEpisode] = []
     notes: list[str] = []
@@ -189,8 +162,8 @@ def cw10_set(task: TaskSpec, recipe: ProbeRecipe, wrap: Wrap | None = None) -> P
     for seed in range(recipe.seed, recipe.seed + recipe.expert_tries):
         if len(experts) >= recipe.experts:
             break
-        ep = play(task, seed, ExpertPolicy(task.name, np.random.default_rng(seed)), Behaviour("expert"),
-                  max_steps=steps, wrap=wrap)
+        ep = play(task, seed, expert(task, np.random.default_rng(seed)), Behaviour("expert"), max_steps=steps,
+                  wrap=wrap)
         if ep.success:
             experts.append(ep)
         else:
@@ -208,14 +181,14 @@ def cw10_set(task: TaskSpec, recipe: ProbeRecipe, wrap: Wrap | None = None) -> P
         assert hit is not None  # a kept expert succeeded
         for q in recipe.stops:
             b = Behaviour("stopped", stop=q)
-            policy = ExpertPolicy(task.name, np.random.default_rng(ep.seed), stop_at=int(q * (hit + 1)))
+            policy = expert(task, np.random.default_rng(ep.seed), stop_at=int(q * (hit + 1)))
             out.append(play(task, ep.seed, policy, b, max_steps=steps, wrap=wrap))
     base = recipe.seed + recipe.expert_tries
     for i, sigma in enumerate(recipe.noises):
         for k in range(recipe.noisy_seeds):
             seed = base + 100 * (i + 1) + k
             rng = np.random.default_rng([seed, 1])
-            out.append(play(task, seed, ExpertPolicy(task.name, rng, noise=sigma), Behaviour("noisy", noise=sigma),
+            out.append(play(task, seed, expert(task, rng, noise=sigma), Behaviour("noisy", noise=sigma),
                             max_steps=steps, wrap=wrap))
     for k in range(recipe.random):
         seed = base + 1000 + k
@@ -224,47 +197,49 @@ def cw10_set(task: TaskSpec, recipe: ProbeRecipe, wrap: Wrap | None = None) -> P
     return ProbeSet(task.key, recipe, out, task.env_version, notes)
 
 
-def humanoid_set(task: TaskSpec, recipe: ProbeRecipe, wrap: Wrap | None = None) -> ProbeSet:
-    """Humanoid (the weaker set): zero action, the keyframe held, the hold with noise, random actions (falls)."""
-    from tasks.humanoid.scenes import keyframe_qpos
-
+def hold_set(task: TaskSpec, recipe: ProbeRecipe, hold: Callable[[TaskSpec, Any], np.ndarray],
+             wrap: Wrap | None = None) -> ProbeSet:
+    """A hold-led set (a suite without an expert, humanoid): zero action, the start pose held, the hold with noise,
+    random actions."""
     env = task.make_env(recipe.seed)
-    model = task.handles(env)[0]
-    hold = keyframe_action(model, keyframe_qpos(task.name))
+    pose = hold(task, task.handles(env)[0])
     env.close()
     steps, out = recipe.max_steps, []
     plan: list[tuple[Behaviour, int, Callable[[np.random.Generator], Policy]]] = []
     seed = recipe.seed
     for _ in range(recipe.passive):
-        plan.append((Behaviour("passive"), seed, lambda rng: hold_policy(np.zeros_like(hold), rng)))
+        plan.append((Behaviour("passive"), seed, lambda rng: hold_policy(np.zeros_like(pose), rng)))
         seed += 1
     for _ in range(recipe.holds):
-        plan.append((Behaviour("hold"), seed, lambda rng: hold_policy(hold, rng)))
+        plan.append((Behaviour("hold"), seed, lambda rng: hold_policy(pose, rng)))
         seed += 1
     for sigma in recipe.noises:
         for _ in range(recipe.noisy_seeds):
             plan.append((Behaviour("hold-noisy", noise=sigma), seed,
-                         lambda rng, s=sigma: hold_policy(hold, rng, s)))  # type: ignore[misc]
+                         lambda rng, s=sigma: hold_policy(pose, rng, s)))  # type: ignore[misc]
             seed += 1
     for _ in range(recipe.random):
         plan.append((Behaviour("random"), seed, lambda rng: random_policy(task.action_dim, rng)))
         seed += 1
     for behaviour, s, make in plan:
         out.append(play(task, s, make(np.random.default_rng([s, 3])), behaviour, max_steps=steps, wrap=wrap))
-    notes = ["a weaker set: no policy here solves a humanoid task, so nothing succeeds; the task's own reward "
-             "and the oracle progress are the ground truth (AUROC is undefined)"]
-    return ProbeSet(task.key, recipe, out, task.env_version, notes)
-
-
-GENERATORS: dict[str, Callable[..., ProbeSet]] = {"cw10": cw10_set, "humanoid": humanoid_set}
-"""Suite -> the function that plays its probe set."""
+    return ProbeSet(task.key, recipe, out, task.env_version, [])
 
 
 def generate(task: TaskSpec, recipe: ProbeRecipe | None = None, wrap: Wrap | None = None) -> ProbeSet:
-    """Play ``task``'s probe set (no cache)."""
-    if task.suite not in GENERATORS:
-        raise KeyError(f"no probe set for suite {task.suite!r}; probe sets exist for: {', '.join(GENERATORS)}")
-    return GENERATORS[task.suite](task, recipe or RECIPES[task.suite], wrap)
+    """Play ``task``'s probe set (no cache) from its suite's probe kit: expert-led where the suite has a scripted
+    expert, else hold-led."""
+    kit = probe_kit(task.suite)
+    recipe = recipe or kit.recipe
+    if kit.expert is not None:
+        played = expert_set(task, recipe, kit.expert, wrap)
+    elif kit.hold is not None:
+        played = hold_set(task, recipe, kit.hold, wrap)
+    else:
+        raise KeyError(f"suite {task.suite!r}: its probe kit has neither an expert nor a pose hold to play")
+    if kit.note:
+        played.notes.append(kit.note)
+    return played
 
 
 # --- the cache: one .npz per set, arrays plus a JSON header, written atomically, loaded without pickle ----------
@@ -318,7 +293,7 @@ def load_set(path: Path) -> ProbeSet:
 def probe_set(task: TaskSpec, recipe: ProbeRecipe | None = None, *, root: Path | None = None, refresh: bool = False,
               log: Callable[[str], Any] = print) -> ProbeSet:
     """``task``'s probe set from the cache, played and cached first when absent (or ``refresh``)."""
-    recipe = recipe or RECIPES.get(task.suite) or ProbeRecipe()
+    recipe = recipe or default_recipe(task.suite)
     path = cache_path(task, recipe, root)
     if path.is_file() and not refresh:
         try:

@@ -87,10 +87,10 @@ def _stored_runs(store: StateStore) -> list[PlannedRun]:
         if cfg is None:
             continue
         cfg = replace(cfg, out=str(store.root.parent))
-        metric = "success" if cfg.suite == "cw10" else "return"
-        with contextlib.suppress(Exception):
-            import tasks as task_registry
+        import tasks as task_registry
 
+        metric = task_registry.SUITES.get(cfg.suite).metric if cfg.suite in task_registry.SUITES else "return"
+        with contextlib.suppress(Exception):
             metric = task_registry.get_task(cfg.suite, cfg.task).metric
         runs.append(PlannedRun(rid, cfg, metric))
     return runs

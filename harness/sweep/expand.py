@@ -7,10 +7,10 @@ Ids
 Which runs a block makes
     (method, variant) pairs the method does not have are skipped (variants from the method's registration);
     an axis or a fixed override over a method's own config section (``<section>.*``, from the method
-    registry) varies only that method, and axes over ``vlm.*`` and ``render.*`` do not vary a method that
-    renders nothing (one that keeps `RewardMethod.wants_render`), so no run is repeated with an unused value.
-    Each run's config is resolved for its method (`runtime.config.resolve_config`, the method's section
-    included).
+    registry) varies only that method, and axes over ``vlm.*``, ``render.*`` and a backbone's own section
+    (``synthetic.*``) do not vary a method that renders nothing (one that keeps `RewardMethod.wants_render`),
+    so no run is repeated with an unused value. Each run's config is resolved for its method
+    (`runtime.config.resolve_config`, the method's section included).
 
 Run directories of value axes (why runs never collide)
     The run directory is ``<out>/<suite>/<task>/<method>[/<variant>[+<label>]]/seed<k>``: two runs that differ
@@ -40,26 +40,30 @@ from typing import Any
 from core.config import ConfigError, flatten, to_dict
 from experiments import GRIDS, Block
 from harness.sweep.spec import SweepSpec, canonical_block, for_method, merged_overrides
-from harness.sweep.values import SweepError
+from harness.sweep.values import SweepError, current_key, current_keys, former_key
 from runtime.config import RunConfig, resolve_config, section_owner
 from runtime.runs import LABEL_SEP, config_digest, run_dir
 
-LABEL_ALIASES = {"agent.name": "agent", "vlm.backbone": "backbone", "vlm.synthetic_progress": "vlm",
+LABEL_ALIASES = {"agent.name": "agent", "vlm.backbone": "backbone", "synthetic.progress": "vlm",
                  "obs.visual": "visual"}
-"""Short names of the most swept keys in run labels (and ``w`` for any method section's ``weight``)."""
+"""Short names of the most swept keys in run labels (and ``w`` for any method section's ``weight``); a moved
+field's other keys are labelled with its old key (``vlm.synthetic_bias``), so run directories hold."""
 WEIGHT_ALIAS = "w"
 """The label name of a method section's ``weight`` key (w in r = r_task + w * r_VLM)."""
 SHARED_VLM_SECTIONS = ("vlm", "render")
-"""Config sections every VLM method reads and a method that renders nothing never does."""
+"""Config sections every VLM method reads and a method that renders nothing never does (nor the registered
+backbones' option sections, `vlm.backbones.backbone_sections`)."""
 
 
 def label_key(key: str) -> str:
-    """The name of ``key`` in a run label: its alias, ``w`` for ``<method section>.weight``, else the key."""
+    """The name of ``key`` in a run label: its alias, ``w`` for ``<method section>.weight``, else the key (a moved
+    field's old key)."""
+    key = current_key(key)
     if key in LABEL_ALIASES:
         return LABEL_ALIASES[key]
     if key.split(".", 1)[-1] == "weight" and section_owner(key) is not None:
         return WEIGHT_ALIAS
-    return key
+    return former_key(key)
 
 
 def _label(key: str, value: Any) -> str:
@@ -165,8 +169,10 @@ def _axis_applies(method: str, key: str) -> bool:
     owner = section_owner(key)
     if owner is not None:
         return owner == method
+    from vlm.backbones import backbone_sections
+
     section = key.split(".", 1)[0] if "." in key else ""
-    return not (section in SHARED_VLM_SECTIONS and not _renders(method))
+    return not (section in (*SHARED_VLM_SECTIONS, *backbone_sections()) and not _renders(method))
 
 
 def _variants(method: str) -> tuple[str, ...]:
@@ -200,7 +206,7 @@ def expand(spec: SweepSpec, check_methods: bool = True) -> list[PlannedRun]:
     sets = spec.block_sets or tuple({} for _ in spec.blocks)
     for raw_block, block_set in zip(spec.blocks, sets, strict=True):
         block = canonical_block(raw_block)
-        base_over = merged_overrides({**spec.overrides, **block_set}, spec.config_file)
+        base_over = merged_overrides({**current_keys(spec.overrides), **current_keys(block_set)}, spec.config_file)
         methods = [m for m in block.methods if m in METHODS]
         method_over = {m: for_method(base_over, m) for m in methods}
         base_values: dict[str, dict[str, Any]] = {}  # per method: each applying axis key's value without the axis

@@ -32,6 +32,8 @@ from harness.sweep.values import (
     SweepError,
     canonical,
     check_backbones,
+    current_key,
+    current_keys,
     grid_names,
     none_token,
     parse_seeds,
@@ -53,12 +55,13 @@ def for_method(overrides: dict[str, Any], method: str) -> dict[str, Any]:
 
 
 def merged_overrides(overrides: dict[str, Any], config_file: str | Path | None) -> dict[str, Any]:
-    """The RunConfig file's dotted values, then ``overrides`` (the precedence `resolve_config` gives them)."""
+    """The RunConfig file's dotted values, then ``overrides`` (the precedence `resolve_config` gives them), a moved
+    field's old key read as its key today."""
     try:
-        merged = dict(load_config_file(config_file)) if config_file is not None else {}
+        merged = current_keys(load_config_file(config_file)) if config_file is not None else {}
     except ConfigError as err:
         raise SweepError(str(err)) from None
-    merged.update(overrides)
+    merged.update(current_keys(overrides))
     return merged
 
 
@@ -136,9 +139,11 @@ def restrict(block: Block, f: Filters) -> tuple[Block, dict[str, Any]] | None:
 
 
 def canonical_block(block: Block) -> Block:
-    """``block`` with its variants' 'default' spellings as None and its axis values parsed to their key's type."""
+    """``block`` with its variants' 'default' spellings as None, its axis keys as today's config names them (a moved
+    field's old key read as its key) and its axis values parsed to their key's type."""
     return replace(block, variants=variant_tokens(block.variants),
-                   axes=tuple((k, tuple(dict.fromkeys(canonical(k, v) for v in vals))) for k, vals in block.axes))
+                   axes=tuple((current_key(k), tuple(dict.fromkeys(canonical(k, v) for v in vals)))
+                              for k, vals in block.axes))
 
 
 DEDICATED_FLAGS = {"budget": "--budget", "steps": "--steps", "agent.name": "--agents", "vlm.backbone": "--backbones"}
@@ -187,7 +192,8 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
     if args.backbones is not None:
         axes["vlm.backbone"] = tuple(none_token(b) for b in (split_names(args.backbones) or ()))
         check_backbones(axes["vlm.backbone"], "--backbones")
-    for key, raw in parse_set_args(args.sets).items():
+    for typed, raw in parse_set_args(args.sets).items():
+        key = current_key(typed)  # a moved field's old key (vlm.synthetic_noise) is its key (synthetic.noise)
         if key in IDENTITY_FLAGS:
             raise SweepError(f"--set {key}=...: {key} is part of a run's identity; use {IDENTITY_FLAGS[key]} instead")
         values = tuple(split_values(key, raw))
@@ -204,7 +210,7 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
         f = Filters(suites=split_names(args.suites), tasks=split_names(args.tasks), methods=split_names(args.methods),
                     variants=variants, seeds=seeds,
                     axes={k: tuple(dict.fromkeys(canonical(k, v) for v in vals)) for k, vals in axes.items()})
-        kept = [(r[0], {**s, **r[1]}) for b, s in zip(blocks, block_sets, strict=True)
+        kept = [(r[0], {**current_keys(s), **r[1]}) for b, s in zip(blocks, block_sets, strict=True)
                 if (r := restrict(canonical_block(b), f)) is not None]
         if not kept:
             what = ", ".join(names) or str(args.spec)

@@ -22,6 +22,8 @@ from harness.sweep.values import (
     SweepError,
     canonical,
     check_backbones,
+    current_key,
+    current_keys,
     grid_names,
     none_token,
     parse_seeds,
@@ -89,11 +91,12 @@ def _axis_values(where: str, key: str, values: Any) -> tuple[Any, ...]:
 
 
 def _check_set(where: str, table: dict[str, Any]) -> dict[str, Any]:
-    """A ``set`` table's dotted overrides, each key known and each value of its key's type."""
+    """A ``set`` table's dotted overrides, each key known and each value of its key's type (a moved field's old key
+    read as its key today)."""
     flat = flatten(table)
     for key, value in flat.items():
         _stated(where, f"set.{key}", value, partial(canonical, key, value))
-    return flat
+    return current_keys(flat)
 
 
 def _block_from_mapping(data: dict[str, Any], where: str) -> tuple[Block, dict[str, Any]]:
@@ -112,7 +115,7 @@ def _block_from_mapping(data: dict[str, Any], where: str) -> tuple[Block, dict[s
         axes["vlm.backbone"] = tuple(none_token(b) for b in (split_names(data["backbones"]) or ()))
         check_backbones(axes["vlm.backbone"], f"{where}: backbones = {data['backbones']!r}")
     for key, values in flatten(data.get("values", {})).items():
-        axes[key] = _axis_values(where, key, values)
+        axes[current_key(key)] = _axis_values(where, key, values)
     tasks = tuple(split_names(data.get("tasks")) or ())
     suites = tuple(split_names(data.get("suites")) or ()) or _stated(where, "tasks", data.get("tasks"),
                                                                      lambda: suites_of(tasks))
@@ -178,7 +181,7 @@ def load_spec(path: str | Path) -> tuple[tuple[str, ...], list[Block], list[dict
         sets.append({})
     if not blocks and not names:
         raise SweepError(f"{where} defines no runs: give `grid = [...]`, block keys or [[block]] tables")
-    global_axes = {k: _axis_values(where, k, v) for k, v in flatten(data.get("values", {})).items()}
+    global_axes = {current_key(k): _axis_values(where, k, v) for k, v in flatten(data.get("values", {})).items()}
     shared.update({k: v[0] for k, v in global_axes.items() if len(v) == 1})
     global_axes = {k: v for k, v in global_axes.items() if len(v) > 1}
     if global_axes:

@@ -66,16 +66,52 @@ def variant_tokens(items: Iterable[str | None]) -> tuple[str | None, ...]:
     return tuple(dict.fromkeys(none_token(v) for v in items))
 
 
+def _registry_state() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The registered methods and config sections: what the keys of a run's config depend on."""
+    from core.config_sections import SECTIONS
+    from methods import METHODS
+
+    return tuple(METHODS.names()), tuple(SECTIONS.names())
+
+
 @functools.cache
-def _key_types(registered: tuple[str, ...]) -> dict[str, Any]:
-    """Every dotted key with its type: the run's sections and each method's section (cached per registry state)."""
+def _key_types(registered: tuple[tuple[str, ...], tuple[str, ...]]) -> dict[str, Any]:
+    """Every dotted key with its type: the run's sections, the registered suites' and backbones' sections and each
+    method's section (cached per registry state)."""
     return {k: t for k, t, _, _ in all_keys()}
 
 
-def _key_type(key: str) -> Any:
-    from methods import METHODS
+@functools.cache
+def _moved_keys(registered: tuple[tuple[str, ...], tuple[str, ...]]) -> dict[str, str]:
+    """Old key of every moved field (``vlm.synthetic_noise``) -> its key today (``synthetic.noise``), over every
+    registered method's run config (cached per registry state)."""
+    from runtime.runs import run_identity_rules
 
-    types_ = _key_types(tuple(METHODS.names()))
+    out: dict[str, str] = {}
+    for method in registered[0]:
+        out.update(run_identity_rules(method).new_keys)
+    return out
+
+
+def current_key(key: str) -> str:
+    """``key`` as today's config names it: a moved field's old key becomes its key, any other stays as it is."""
+    return _moved_keys(_registry_state()).get(key, key)
+
+
+def former_key(key: str) -> str:
+    """The key a moved field had before (what run labels keep naming, so run directories hold), else ``key``."""
+    key = current_key(key)
+    return next((old for old, new in _moved_keys(_registry_state()).items() if new == key), key)
+
+
+def current_keys(values: dict[str, Any]) -> dict[str, Any]:
+    """Dotted overrides with each moved field's old key read as its key today (a later entry wins a tie)."""
+    return {current_key(k): v for k, v in values.items()}
+
+
+def _key_type(key: str) -> Any:
+    types_ = _key_types(_registry_state())
+    key = current_key(key)
     if key not in types_:
         from difflib import get_close_matches
 

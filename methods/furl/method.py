@@ -71,12 +71,16 @@ class Furl(RewardMethod):
     name = "furl"
     shape = RewardShape(sample_time=True)  # the stored reward is r_task; FuRL's is computed per sampled batch
 
+    @classmethod
+    def declared_filming(cls, cfg: RunView, task: TaskSpec) -> Filming:
+        """Single frames (segments of length 1: FuRL embeds images), one every ``frame_stride`` steps, one view."""
+        f = cfg.method_config
+        return Filming(cfg.vlm.backbone or DEFAULT_BACKBONE, (single_view(task, f.view),), 1, f.frame_stride)
+
     def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         super().__init__(cfg, task)
         f = self.config
-        self.view = single_view(task, f.view)
-        # single frames (segments of length 1): FuRL embeds images
-        self.filming = Filming(cfg.vlm.backbone or DEFAULT_BACKBONE, (self.view,), 1, f.frame_stride)
+        (self.view,) = self.camera_views()
         self.sparse = f.task_reward == "sparse" or (f.task_reward == "auto" and task.metric == "success")
         self.rng = np.random.default_rng([cfg.seed, 0x46524C])
         self.frames = RegressionData(f.dataset_size)

@@ -28,7 +28,7 @@ from methods.mvr.data import ReferenceSet, SegmentDataset
 from methods.mvr.relevance import NumpyRelevance, RelevanceModel
 from methods.mvr.reward import TabulatedReward, reward_floor
 from methods.mvr.trainer import FitSettings, fit
-from methods.mvr.variants import AZIMUTHS, variant_spec
+from methods.mvr.variants import AZIMUTHS, VariantSpec, variant_spec
 from tasks.base import TaskSpec
 
 SEQ_EPISODE = 1_000_000
@@ -36,6 +36,23 @@ RECENT_EPISODES, RECENT_STRIDE = 20, 10
 """The agent's recent states each refit is measured on: every 10th state of the last 20 training episodes."""
 """A segment's sequence id is ``episode_index * SEQ_EPISODE + start`` (D and D_ref keep it)."""
 DEFAULT_BACKBONE = "viclip-l"
+
+
+def mvr_views(spec: VariantSpec, configured: tuple[str, ...], task: TaskSpec) -> list[str]:
+    """The views a variant films: ``mvr.views`` (else the rig's MVR views), as the variant changes them."""
+    rig = task.camera_rig
+    views = list(configured) or rig.mvr_views()
+    if spec.n_views is not None:
+        views = [f"az{a:03d}" for a in AZIMUTHS[: spec.n_views]]
+    if spec.fixed_view is not None:
+        views = [spec.fixed_view]
+    if spec.hand_camera:
+        if "hand" not in rig.extra:
+            raise ValueError(f"variant 'hand-camera' needs a hand camera; {task.key}'s rig has none")
+        views = views + [rig.extra["hand"]]
+    for v in views:
+        rig.get(v)  # fails naming the rig's views
+    return views
 
 
 class MVR(RewardMethod):
@@ -46,15 +63,25 @@ class MVR(RewardMethod):
 
     name = "mvr"
 
+    @classmethod
+    def declared_filming(cls, cfg: RunView, task: TaskSpec) -> Filming:
+        """Segments of ``mvr.segment_length`` steps from the variant's views, by the variant's backbone."""
+        m, spec = cfg.method_config, variant_spec(cfg.variant)
+        return Filming(cfg.vlm.backbone or spec.backbone or DEFAULT_BACKBONE, tuple(mvr_views(spec, m.views, task)),
+                       m.segment_length, m.segment_stride, m.frame_align)
+
+    @classmethod
+    def declared_shape(cls, cfg: RunView, task: TaskSpec) -> RewardShape:
+        """Eq. (8): r_task (scaled, or the success flag, per variant) + w * r_VLM(s_t) at every step."""
+        spec = variant_spec(cfg.variant)
+        return RewardShape(weight=cfg.method_config.weight, per_step=True, task_reward_scale=spec.task_reward_scale,
+                           sparse_task_reward=spec.sparse_task_reward)
+
     def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         super().__init__(cfg, task)
         m = self.config
         self.spec = variant_spec(cfg.variant)
-        self.views = self._views(m.views, task)
-        self.filming = Filming(cfg.vlm.backbone or self.spec.backbone or DEFAULT_BACKBONE, tuple(self.views),
-                               m.segment_length, m.segment_stride, m.frame_align)
-        self.shape = RewardShape(weight=m.weight, per_step=True, task_reward_scale=self.spec.task_reward_scale,
-                                 sparse_task_reward=self.spec.sparse_task_reward)
+        self.views = self.camera_views()
         self.rng = np.random.default_rng([cfg.seed, 0x4D5652])
         torch.manual_seed(cfg.seed)
         try:
@@ -77,21 +104,6 @@ class MVR(RewardMethod):
         self._scored: dict[str, list[float]] = {"psi": [], "ret": [], "succ": []}
         self._recent: list[np.ndarray] = []
         """Every `RECENT_STRIDE`-th state of the last `RECENT_EPISODES` training episodes (how far a refit moves)."""
-
-    def _views(self, configured: tuple[str, ...], task: TaskSpec) -> list[str]:
-        rig = task.camera_rig
-        views = list(configured) or rig.mvr_views()
-        if self.spec.n_views is not None:
-            views = [f"az{a:03d}" for a in AZIMUTHS[: self.spec.n_views]]
-        if self.spec.fixed_view is not None:
-            views = [self.spec.fixed_view]
-        if self.spec.hand_camera:
-            if "hand" not in rig.extra:
-                raise ValueError(f"variant 'hand-camera' needs a hand camera; {task.key}'s rig has none")
-            views = views + [rig.extra["hand"]]
-        for v in views:
-            rig.get(v)  # fails naming the rig's views
-        return views
 
     # --- reward ---
     def relevance(self, states: np.ndarray) -> np.ndarray:

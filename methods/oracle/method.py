@@ -23,14 +23,17 @@ class OracleProgress(RewardMethod):
 
     name = "oracle"
 
+    @classmethod
+    def declared_shape(cls, cfg: RunView, task: TaskSpec) -> RewardShape:
+        """r_task (``sparse``: the success flag) + w * progress(s_t) at every step."""
+        return RewardShape(weight=cfg.method_config.weight, per_step=True, sparse_task_reward=cfg.variant == "sparse")
+
     def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         super().__init__(cfg, task)
         if task.progress is None:
             raise ConfigError(f"method 'oracle' needs a task with a ground-truth progress (the CW10 tasks); "
                               f"{task.key} has none")
         self.progress = task.progress
-        self.shape = RewardShape(weight=self.config.weight, per_step=True,
-                                 sparse_task_reward=cfg.variant == "sparse")
 
     def reward(self, states: np.ndarray) -> np.ndarray:
         """progress(s) in [0, 1] of states float32[B, obs_dim]."""

@@ -73,16 +73,25 @@ class RoboClip(RewardMethod):
 
     name = "roboclip"
 
+    @classmethod
+    def declared_filming(cls, cfg: RunView, task: TaskSpec) -> Filming:
+        """One clip spanning the whole episode (length and stride 0) from one view, by the variant's backbone."""
+        r = cfg.method_config
+        original = (cfg.variant or "adapted") == "original"
+        backbone = cfg.vlm.backbone or (ORIGINAL_BACKBONE if original else ADAPTED_BACKBONE)
+        return Filming(backbone, (single_view(task, r.view),), 0, 0, r.frame_align,
+                       roboclip_backbone_options(original, backbone, r.pixels, task))
+
+    @classmethod
+    def declared_shape(cls, cfg: RunView, task: TaskSpec) -> RewardShape:
+        """Scaled r_task at every step plus `episode_bonus` on the final transition; no per-step r_VLM."""
+        return RewardShape(task_reward_scale=cfg.method_config.task_reward_scale, episode_bonus=True)
+
     def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         super().__init__(cfg, task)
         r = self.config
         self.original = (cfg.variant or "adapted") == "original"
-        backbone = cfg.vlm.backbone or (ORIGINAL_BACKBONE if self.original else ADAPTED_BACKBONE)
-        self.view = single_view(task, r.view)
-        # one clip spanning the whole episode (length and stride 0)
-        self.filming = Filming(backbone, (self.view,), 0, 0, r.frame_align,
-                               roboclip_backbone_options(self.original, backbone, r.pixels, task))
-        self.shape = RewardShape(task_reward_scale=r.task_reward_scale, episode_bonus=True)
+        (self.view,) = self.camera_views()
         self.bonus_weight = r.weight
         self.rng = np.random.default_rng([cfg.seed, 0x52434C])
         torch.manual_seed(cfg.seed)

@@ -11,6 +11,7 @@ class TaskOnly(RewardMethod):
 
     name = "task-only"
 
-    def __init__(self, cfg: RunView, task: TaskSpec) -> None:
-        super().__init__(cfg, task)
-        self.shape = RewardShape(sparse_task_reward=cfg.variant == "sparse")
+    @classmethod
+    def declared_shape(cls, cfg: RunView, task: TaskSpec) -> RewardShape:
+        """r_task alone (``sparse``: the success flag)."""
+        return RewardShape(sparse_task_reward=cfg.variant == "sparse")

@@ -34,9 +34,15 @@ from methods.common import (
 from methods.vlm_rm.reward import GoalBaselineReward
 from tasks.base import TaskSpec
 
+
+def suite_baseline_prompt(suite: str) -> str:
+    """The baseline prompt b its suite registers (`tasks.suite.Suite.baseline_prompt`: VLM-RM's ``a humanoid robot``;
+    the analogue ``a robot gripper`` for MetaWorld); ``a robot`` for a suite no longer registered."""
+    import tasks
+
+    return tasks.SUITES.get(suite).baseline_prompt if suite in tasks.SUITES else "a robot"
+
 DEFAULT_BACKBONE = "clip:ViT-H-14/laion2b_s32b_b79k"
-BASELINE_PROMPTS = {"humanoid": "a humanoid robot", "cw10": "a robot gripper"}
-"""The baseline prompt b per suite (VLM-RM's humanoid baseline; the analogue for MetaWorld)."""
 
 
 class VlmRm(RewardMethod):
@@ -47,16 +53,24 @@ class VlmRm(RewardMethod):
 
     name = "vlm-rm"
 
+    @classmethod
+    def declared_filming(cls, cfg: RunView, task: TaskSpec) -> Filming:
+        """Single frames (segments of length 1: CLIP is an image model), one every ``frame_stride`` steps, one view."""
+        c = cfg.method_config
+        return Filming(cfg.vlm.backbone or DEFAULT_BACKBONE, (single_view(task, c.view),), 1, c.frame_stride)
+
+    @classmethod
+    def declared_shape(cls, cfg: RunView, task: TaskSpec) -> RewardShape:
+        """r_task + w * f(s) at every step (``vlm-only``: w * f(s) alone)."""
+        return RewardShape(weight=cfg.method_config.weight, per_step=True,
+                           task_reward_scale=0.0 if cfg.variant == "vlm-only" else 1.0)
+
     def __init__(self, cfg: RunView, task: TaskSpec) -> None:
         super().__init__(cfg, task)
         c = self.config
-        self.view = single_view(task, c.view)
-        # single frames (segments of length 1): CLIP is an image model
-        self.filming = Filming(cfg.vlm.backbone or DEFAULT_BACKBONE, (self.view,), 1, c.frame_stride)
-        self.shape = RewardShape(weight=c.weight, per_step=True,
-                                 task_reward_scale=0.0 if cfg.variant == "vlm-only" else 1.0)
+        (self.view,) = self.camera_views()
         self.target_prompts = split_prompts(c.target_prompts) or [task.prompt]
-        self.baseline_prompts = split_prompts(c.baseline_prompts) or [BASELINE_PROMPTS.get(task.suite, "a robot")]
+        self.baseline_prompts = split_prompts(c.baseline_prompts) or [suite_baseline_prompt(task.suite)]
         self.rng = np.random.default_rng([cfg.seed, 0x564C4D])
         torch.manual_seed(cfg.seed)
         self.model = StateModel(task.obs_dim, c.hidden, 1)

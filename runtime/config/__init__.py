@@ -9,7 +9,7 @@ Every field's one-line docstring is the text that ``harness config`` prints. The
 One concept a module, each importing only those above it in this list:
 
 ``sections``  the run's sections other than the agent's (env, eval, checkpoint, render, vlm, obs, log), their
-              parsers (`parse_view_bias`, `parse_visual`) and the bounds `MAX_STEPS`, `MAX_SEED`
+              parser `parse_visual` and the bounds `MAX_STEPS`, `MAX_SEED`
 ``agent``     `AgentConfig`, the ``agent.name`` choices (`AGENT_NAMES`) and `AGENT_PRESETS`
 ``run``       `RunConfig` and `config_class` (RunConfig + the method's section), `default_config`
 ``checks``    checks against this machine and the task, made where a run is built (`check_devices`, `check_views`)
@@ -34,7 +34,6 @@ from runtime.config.run import RunConfig, check_visual_view, config_class, defau
 from runtime.config.sections import (
     MAX_SEED,
     MAX_STEPS,
-    SYNTHETIC_PROGRESS,
     CheckpointConfig,
     EnvConfig,
     EvalConfig,
@@ -43,12 +42,11 @@ from runtime.config.sections import (
     RenderConfig,
     VlmConfig,
     check_backbone,
-    parse_view_bias,
     parse_visual,
 )
 
-__all__ = ["AGENT_NAMES", "AGENT_PRESETS", "BUDGETS", "MAX_SEED", "MAX_STEPS", "SMOKE_PRESET", "SYNTHETIC_PROGRESS",
+__all__ = ["AGENT_NAMES", "AGENT_PRESETS", "BUDGETS", "MAX_SEED", "MAX_STEPS", "SMOKE_PRESET",
            "VIEW_FIELDS", "AgentConfig", "CheckpointConfig", "ConfigError", "EnvConfig", "EvalConfig", "LogConfig",
            "ObsConfig", "RenderConfig", "RunConfig", "VlmConfig", "all_keys", "apply_overrides", "apply_run_overrides",
            "check_backbone", "check_devices", "check_views", "check_visual_view", "config_class", "default_config",
-           "flatten", "from_dict", "parse_view_bias", "parse_visual", "resolve_config", "section_owner", "to_dict"]
+           "flatten", "from_dict", "parse_visual", "resolve_config", "section_owner", "to_dict"]

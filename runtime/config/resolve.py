@@ -16,6 +16,8 @@ from core.config import (
     load_config_file,
     unknown_key_error,
 )
+from core.config_sections import SECTIONS
+from core.identity_fields import identity_rules
 from core.registry import UnknownNameError
 from methods import METHODS
 from runtime.agent_kinds import AGENTS
@@ -26,8 +28,11 @@ BUDGETS = ("paper", "smoke", "custom")
 
 
 def all_keys() -> list[tuple[str, Any, Any, str]]:
-    """Every dotted key: the run's, then each registered method's section (what ``harness config`` lists)."""
+    """Every dotted key: the run's, the registered suites' and backbones' sections, then each registered method's
+    section (what ``harness config`` lists)."""
     out = iter_keys(RunConfig)
+    for entry in SECTIONS.entries():
+        out.extend(iter_keys(entry.obj.config, f"{entry.name}."))
     for info in METHODS.infos():
         if info.config is not None:
             out.extend(iter_keys(info.config, f"{info.section}."))
@@ -41,7 +46,10 @@ def section_owner(key: str) -> str | None:
 
 
 def apply_run_overrides(cfg: RunConfig, overrides: dict[str, Any]) -> RunConfig:
-    """`apply_overrides` whose error for another method's key names that method."""
+    """`apply_overrides` reading a moved field's old key as the field (``env.h1_model`` -> ``humanoid.h1_model``),
+    whose error for another method's key names that method."""
+    cls: type = type(cfg)
+    overrides = identity_rules(cls).canonical(overrides)
     known = {k for k, _, _, _ in iter_keys(type(cfg))}
     for key in overrides:
         if key not in known:

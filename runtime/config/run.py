@@ -1,5 +1,6 @@
-"""`RunConfig`: the run's top-level keys and its sections, with the chosen method's registered section added by
-`config_class` (so a run's config, and its id, holds only what it uses)."""
+"""`RunConfig`: the run's top-level keys and its sections; `config_class` adds the chosen method's registered
+section (so a run's config, and its id, holds only what it uses) and the sections suites and backbones register
+(`core.config_sections.SECTIONS`: ``humanoid.*``, ``synthetic.*``)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,9 @@ from dataclasses import dataclass, field, fields, is_dataclass, make_dataclass
 from functools import cache
 from typing import Any, Literal
 
+import tasks  # (first: registers the suites, and their sections, before any config class is built: run ids)
 from core.config import ConfigError, check_numbers, writable_dir
+from core.config_sections import SECTIONS
 from core.identity_fields import ALWAYS, NEVER, only_when, since
 from core.registry import UnknownNameError
 from methods import METHODS, MethodInfo
@@ -69,6 +72,21 @@ class RunConfig:
     log: LogConfig = field(default_factory=LogConfig, metadata=NEVER)
     """Logging (never in a run's identity)."""
 
+    def section(self, name: str) -> Any:
+        """The section ``name`` (a registered suite's or backbone's, e.g. ``humanoid``); a clear error without it."""
+        if not hasattr(self, name):
+            raise ConfigError(f"this config has no {name!r} section; registered sections: "
+                              f"{', '.join(SECTIONS.names()) or '(none)'}")
+        return getattr(self, name)
+
+    @property
+    def suite_config(self) -> Any:
+        """The run's suite's own section (`tasks.suite.Suite.config`, what `TaskSpec.configured` takes), or None."""
+        if self.suite not in tasks.SUITES:
+            return None
+        name = tasks.SUITES.get(self.suite).section
+        return None if name is None else self.section(name)
+
     @property
     def method_info(self) -> MethodInfo:
         """The registration of the run's method."""
@@ -116,16 +134,33 @@ class RunConfig:
         writable_dir("out", self.out)  # last: a run directory goes there
 
 
-@cache
 def config_class(method: str) -> type[RunConfig]:
-    """RunConfig with ``method``'s registered section added as a field (RunConfig itself for a method without)."""
+    """RunConfig with the registered suite and backbone sections and ``method``'s section added as fields (built
+    once per method and set of registered sections)."""
+    METHODS.info(method)  # an unknown method fails naming the registered ones
+    return _config_class(method, tuple((e.name, e.obj.config) for e in SECTIONS.entries()))
+
+
+def forget_config_classes() -> None:
+    """Drop the built RunConfig classes (a test that registers and unregisters a method under one name)."""
+    _config_class.cache_clear()
+
+
+@cache
+def _config_class(method: str, sections: tuple[tuple[str, type], ...]) -> type[RunConfig]:
     info = METHODS.info(method)
-    if info.config is None:
+    extra = list(sections) + ([(info.section, info.config)] if info.config is not None and info.section else [])
+    if not extra:
         return RunConfig
-    section = info.section
-    assert section is not None
+    taken = {f.name for f in fields(RunConfig)}
+    for name, _ in extra:
+        if name in taken:
+            owner = SECTIONS.get(name).owner if name in SECTIONS else f"method {method!r}"
+            raise ConfigError(f"config section {name!r} of {owner} clashes with another key of the run's config")
+        taken.add(name)
     cls = make_dataclass(
-        "RunConfig", [(section, info.config, field(default_factory=info.config))], bases=(RunConfig,), frozen=True,
+        "RunConfig", [(name, klass, field(default_factory=klass)) for name, klass in extra], bases=(RunConfig,),
+        frozen=True,
         namespace={"__doc__": RunConfig.__doc__, "__module__": __name__, "__qualname__": f"RunConfig[{method}]"},
     )
     return cls

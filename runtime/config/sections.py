@@ -1,15 +1,16 @@
 """The run's sections other than the agent's (``env``, ``eval``, ``checkpoint``, ``render``, ``vlm``, ``obs``,
-``log``), their parsers, and the step and seed bounds they share with the run."""
+``log``), their parsers, and the step and seed bounds they share with the run. A suite's or a backbone's own options
+are its section (`core.config_sections`), not fields here."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
-from core.config import ConfigError, at_most, device_name, non_negative, positive, positive_number
-from core.identity_fields import ALWAYS, NEVER, since
+from core.config import ConfigError, at_most, device_name, non_negative, positive
+from core.identity_fields import ALWAYS
 from core.registry import UnknownNameError
+from vlm.backbones import backbone_factory  # (no torch) registers the backbones, and their sections, before any config
 
 MAX_STEPS = 10**9
 """The most environment steps a run may ask for: 100x the largest paper budget (10M steps per humanoid task)."""
@@ -25,14 +26,6 @@ class EnvConfig:
 
     n_envs: int = field(default=8, metadata=ALWAYS)
     """Parallel environments (in-process vector env; seeds seed + rank)."""
-    h1_model: Literal["humanoidbench", "menagerie"] = field(default="humanoidbench", metadata=ALWAYS)
-    """Humanoid suite's H1 collision model: ``humanoidbench`` (HumanoidBench's h1_pos: mesh-hull contacts, its
-    ankle mesh and inertia) or ``menagerie`` (today's MuJoCo Menagerie unitree_h1); recorded in the env version.
-    Other suites ignore it."""
-    h1_ankle_mesh: str = field(default="", metadata=NEVER)
-    """Explicit path of HumanoidBench's ankle mesh (asset ``humanoidbench/h1_ankle_link.stl``, sha256 checked);
-    empty: ``$MVR_HARNESS_ASSETS``, then the copy shipped with the package, then the cache. Not part of a run's
-    identity."""
 
     def validate(self) -> None:
         positive(self, "n_envs")
@@ -98,14 +91,10 @@ class RenderConfig:
         at_most(self, 4096, "width", "height")
 
 
-SYNTHETIC_PROGRESS = ("task", "null")
-SYNTHETIC_ONLY = ("vlm.backbone", "synthetic")
-"""The condition of the synthetic backbone's later options: they enter a run's identity only on synthetic runs."""
-
-
 @dataclass(frozen=True)
 class VlmConfig:
-    """The vision-language backbone shared by VLM reward methods."""
+    """The vision-language backbone shared by VLM reward methods; a backbone's own options are the section it
+    registers (`vlm.backbones.register_backbone`)."""
 
     SECTION: ClassVar[str] = "vlm"
 
@@ -117,57 +106,17 @@ class VlmConfig:
     """Clips per encoding batch."""
     weights: str | None = field(default=None, metadata=ALWAYS)
     """Explicit weights file; else the environment variable, then the cache."""
-    synthetic_bias: str = field(default="", metadata=ALWAYS)
-    """Synthetic backbone only: per-view score bias in score (cosine) units, e.g. ``az000=0.012,az180=-0.004``."""
-    synthetic_noise: float = field(default=0.0, metadata=ALWAYS)
-    """Synthetic backbone only: standard deviation of the Gaussian score noise, in score units."""
-    synthetic_offset: float = field(default=0.20, metadata=since(0.0, when=SYNTHETIC_ONLY))
-    """Synthetic backbone only: the score of no progress (0.20: a real video-text cosine; 0: the 0..1 instrument)."""
-    synthetic_span: float = field(default=0.04, metadata=since(1.0, when=SYNTHETIC_ONLY))
-    """Synthetic backbone only: the score full progress adds (0.04: a real VLM's few hundredths; 1: the 0..1
-    instrument)."""
-    synthetic_clip_angle: float = field(default=90.0, metadata=since(0.0, when=SYNTHETIC_ONLY))
-    """Synthetic backbone only: degrees its clip embeddings turn from no to full progress, orthogonally to the
-    text, so clip-to-clip cosines follow content as a real VLM's do (0: the 0..1 instrument's embedding)."""
-    synthetic_progress: str = field(default="task", metadata=ALWAYS)
-    """Synthetic backbone only: ``task`` (the task's ground-truth progress, CW10's oracle) or ``null`` (U(0, 1)
-    per segment, independent of the states: a VLM that knows nothing)."""
 
     def validate(self) -> None:
         positive(self, "batch_size")
         at_most(self, 4096, "batch_size")
         device_name(self)
-        non_negative(self, "synthetic_noise", "synthetic_clip_angle")
-        positive_number(self, "synthetic_span")
-        at_most(self, 360, "synthetic_clip_angle")
-        parse_view_bias(self.synthetic_bias)
-        if self.synthetic_progress not in SYNTHETIC_PROGRESS:
-            raise ConfigError(f"vlm.synthetic_progress must be one of {', '.join(SYNTHETIC_PROGRESS)}, "
-                              f"got {self.synthetic_progress!r}")
         if self.backbone is not None:
             check_backbone(self.backbone)
 
 
-def parse_view_bias(text: str) -> dict[str, float]:
-    """``"az180=0.3,az000=-0.1"`` -> ``{"az180": 0.3, "az000": -0.1}`` (synthetic backbone bias per view)."""
-    out: dict[str, float] = {}
-    for item in filter(None, (t.strip() for t in text.split(","))):
-        view, sep, value = item.partition("=")
-        try:
-            bias = float(value)
-        except ValueError:
-            bias = math.nan
-        if not sep or not view.strip() or not math.isfinite(bias):
-            raise ConfigError(f"vlm.synthetic_bias expects view=value pairs with finite values, e.g. "
-                              f"az180=0.3,az000=-0.1; got {item!r}")
-        out[view.strip()] = bias
-    return out
-
-
 def check_backbone(name: str) -> None:
     """``vlm.backbone`` is registered (or a ``clip:<model>/<tag>``); else a ConfigError listing the valid names."""
-    from vlm.backbones import backbone_factory
-
     try:
         backbone_factory(name)
     except (UnknownNameError, ValueError) as err:

@@ -75,11 +75,14 @@ def make_cw10_env(task: str, seed: int, render: bool = False) -> Any:
     return env
 
 
-SUITE = "cw10"
+NAME = "cw10"
 
 
-def suite_specs() -> tuple[str, list[TaskSpec]]:
-    """(suite description, its ten TaskSpecs in CW10 order); no env is built here."""
+DESCRIPTION = "MetaWorld CW10 (Continual World's 10 tasks), metaworld 3.x -v3, success"
+
+
+def suite_specs() -> list[TaskSpec]:
+    """The suite's ten TaskSpecs in CW10 order; no env is built here."""
     from functools import partial
 
     env_version = f"metaworld {_metaworld_version()} (v3 envs, reward v2, MT1 random goals, 500 steps)"
@@ -87,7 +90,7 @@ def suite_specs() -> tuple[str, list[TaskSpec]]:
     for order, (name, prompt) in enumerate(CW10_PROMPTS.items()):
         specs.append(
             TaskSpec(
-                suite="cw10",
+                suite=NAME,
                 name=name,
                 make_env=partial(make_cw10_env, name),
                 prompt=prompt,
@@ -107,4 +110,4 @@ def suite_specs() -> tuple[str, list[TaskSpec]]:
                 order=order,
             )
         )
-    return "MetaWorld CW10 (Continual World's 10 tasks), metaworld 3.x -v3, success", specs
+    return specs

@@ -118,13 +118,13 @@ def test_the_grid_expands_to_the_issues_arms_and_seeds():
     hps = {a: n for (t, a), n in count.items() if t == "handle-press-side"}
     assert hps == {"A": 3, "B": 3, "C w=1": 3, "D": 3, "frozen": 3, "E": 3}
     d = next(r.cfg for r in runs if r.cfg.method == "mvr" and r.cfg.label is None and r.cfg.variant == "sparse")
-    assert (d.vlm.backbone, d.vlm.synthetic_bias, d.vlm.synthetic_noise) == ("synthetic", "", 0.0)
+    assert (d.vlm.backbone, d.synthetic.bias, d.synthetic.noise) == ("synthetic", "", 0.0)
     assert d.mvr.temperature == 0.1
     paper = next(r.cfg for r in runs if r.cfg.label == "mvr.score_scale=1")
-    assert (paper.mvr.temperature, paper.mvr.score_scale, paper.mvr.max_epochs, paper.vlm.synthetic_span,
-            paper.vlm.synthetic_bias) == (1.0, 1.0, 10, 1.0, "az000=0.3")
+    assert (paper.mvr.temperature, paper.mvr.score_scale, paper.mvr.max_epochs, paper.synthetic.span,
+            paper.synthetic.bias) == (1.0, 1.0, 10, 1.0, "az000=0.3")
     frozen = next(r.cfg for r in runs if r.cfg.reward_from)
-    assert frozen.reward_from == "frozen-rewards/cw10/window-close" and frozen.vlm.synthetic_bias == ""
+    assert frozen.reward_from == "frozen-rewards/cw10/window-close" and frozen.synthetic.bias == ""
 
 
 def test_contrasts_arms_and_refits_from_runs_and_records(analysis, tmp_path):

@@ -38,7 +38,7 @@ from runtime.training import train
 from tasks import get_task
 
 RUN = {
-    "method": "mvr", "vlm.backbone": "synthetic", "vlm.synthetic_bias": "az180=0.008", "env.n_envs": 2,
+    "method": "mvr", "vlm.backbone": "synthetic", "synthetic.bias": "az180=0.008", "env.n_envs": 2,
     "agent.learning_starts": 300, "agent.batch_size": 32, "agent.net_arch": "32,32", "agent.gradient_steps": 1,
     "agent.buffer_size": 20000, "eval.episodes": 2, "mvr.render_every": 1, "mvr.pairs_per_epoch": 256,
     "mvr.batch_pairs": 64, "mvr.max_epochs": 3, "mvr.min_segments": 8, "mvr.hidden": 64, "mvr.embed_dim": 32,

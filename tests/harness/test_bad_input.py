@@ -169,10 +169,13 @@ ROWS = [
     # --- env, eval, checkpoint, render, log
     row([*RUN, "--set", "env.n_envs=0"], "env.n_envs must be a positive integer, got 0"),
     row([*RUN, "--set", "env.n_envs=100000"], "env.n_envs must be at most 256, got 100,000"),
-    row([*RUN, "--set", "env.h1_model=bogus"], "env.h1_model='bogus' is not valid; choose one of: humanoidbench"),
+    row([*RUN, "--set", "humanoid.h1_model=bogus"],
+        "humanoid.h1_model='bogus' is not valid; choose one of: humanoidbench"),
+    row([*RUN, "--set", "env.h1_model=bogus"],  # the key before it moved is read as the field
+        "humanoid.h1_model='bogus' is not valid; choose one of: humanoidbench"),
     row(["run", "--suite", "humanoid", "--task", "walk", "--steps", "1000", "--out", "{out}",
-         "--set", "env.h1_ankle_mesh={tmp}/nope.stl"], "explicit path for asset 'humanoidbench/h1_ankle_link.stl' is "
-                                                       "not a file: {tmp}/nope.stl"),
+         "--set", "humanoid.h1_ankle_mesh={tmp}/nope.stl"],
+        "explicit path for asset 'humanoidbench/h1_ankle_link.stl' is not a file: {tmp}/nope.stl"),
     row(["run", "--suite", "humanoid", "--task", "walk", "--steps", "1000", "--out", "{out}",
          "--set", "env.h1_ankle_mesh={files}/text.txt"],
         "{files}/text.txt is not asset 'humanoidbench/h1_ankle_link.stl': sha256"),
@@ -191,14 +194,14 @@ ROWS = [
     # --- vlm: sizes, the synthetic backbone's options, backbone names, devices (CUDA checked before a run dir)
     row([*RUN, "--set", "vlm.batch_size=0"], "vlm.batch_size must be a positive integer, got 0"),
     row([*RUN, "--set", "vlm.batch_size=100000"], "vlm.batch_size must be at most 4,096"),
-    row([*MVR, "--set", "vlm.synthetic_bias=garbage"], "vlm.synthetic_bias expects view=value pairs with finite "
-                                                       "values, e.g. az180=0.3,az000=-0.1; got 'garbage'"),
-    row([*MVR, "--set", "vlm.synthetic_bias=az180=high"], "vlm.synthetic_bias expects view=value pairs with finite "
+    row([*MVR, "--set", "synthetic.bias=garbage"], "synthetic.bias expects view=value pairs with finite "
+                                                   "values, e.g. az180=0.3,az000=-0.1; got 'garbage'"),
+    row([*MVR, "--set", "vlm.synthetic_bias=az180=high"], "synthetic.bias expects view=value pairs with finite "  # old
                                                           "values, e.g. az180=0.3,az000=-0.1; got 'az180=high'"),
-    row([*MVR, "--set", "vlm.synthetic_bias=az180=inf"], "got 'az180=inf'"),
-    row([*MVR, "--set", "vlm.synthetic_bias==0.3"], "got '=0.3'"),
-    row([*MVR, "--set", "vlm.synthetic_noise=-1"], "vlm.synthetic_noise must be >= 0, got -1.0"),
-    row([*MVR, "--set", "vlm.synthetic_noise=nan"], "vlm.synthetic_noise must be a finite number, got nan"),
+    row([*MVR, "--set", "synthetic.bias=az180=inf"], "got 'az180=inf'"),
+    row([*MVR, "--set", "synthetic.bias==0.3"], "got '=0.3'"),
+    row([*MVR, "--set", "synthetic.noise=-1"], "synthetic.noise must be >= 0, got -1.0"),
+    row([*MVR, "--set", "vlm.synthetic_noise=nan"], "synthetic.noise must be a finite number, got nan"),  # old key
     row([*RUN, "--backbone", "bogus"], f"vlm.backbone: unknown backbone 'bogus'; {VALID_BACKBONES}"),
     row([*RUN, "--method", "mvr", "--backbone", "clip:ViT-B-32"], "clip backbone names look like clip:<open_clip "),
     row([*RUN, "--set", "vlm.device=tpu"], "vlm.device must be auto, cpu, cuda or cuda:N; got 'tpu'"),
@@ -298,7 +301,7 @@ ROWS = [
     row([*RUN, "--config", "{files}/bool_for_int.json"], "agent.batch_size=True is not valid; expected an integer"),
     row([*RUN, "--config", "{files}/null_for_int.json"], "agent.batch_size=None is not valid; expected an integer"),
     row([*RUN, "--config", "{files}/text_for_float.toml"], "agent.gamma='high' is not valid; expected a number"),
-    row([*RUN, "--config", "{files}/list_for_text.json"], "vlm.synthetic_bias=['az180=1'] is not valid; expected a "
+    row([*RUN, "--config", "{files}/list_for_text.json"], "synthetic.bias=['az180=1'] is not valid; expected a "
                                                           "string"),
     row([*RUN, "--config", "{files}/int_for_bool.json"], "log.progress=1 is not valid; expected true or false"),
     row([*RUN, "--config", "{files}/float_in_widths.json"], "agent.net_arch=[256.5, 256] is not valid; expected "
@@ -338,7 +341,8 @@ ROWS = [
     row([*SWEEP, "--set", "agent.learning_rate_end=0.01"], "agent.learning_rate_end (0.01) must be <= "),
     row([*SWEEP, "--set", "agent.buffer_size=1"], "agent.buffer_size (1) must be >= agent.batch_size (256)"),
     row([*SWEEP, "--methods", "mvr", "--set", "mvr.lr=-0.1"], "mvr.lr must be in (0.0, 1.0], got -0.1"),
-    row([*SWEEP, "--methods", "mvr", "--set", "vlm.synthetic_bias=garbage"], "vlm.synthetic_bias expects view="),
+    row([*SWEEP, "--methods", "mvr", "--set", "vlm.synthetic_bias=garbage"], "synthetic.bias expects view="),
+    row([*SWEEP, "--methods", "mvr", "--set", "synthetic.noise=0.1,-1"], "synthetic.noise must be >= 0, got -1.0"),
     row([*SWEEP, "--set", "agent.batch_size="], "agent.batch_size='' is not valid; expected an integer"),
     row([*SWEEP, "--set", "bogus.key=1"], "unknown config key 'bogus.key'"),
     row([*SWEEP, "--grid", "bogus"], "unknown grid 'bogus'; named grids: main, components"),

@@ -12,19 +12,17 @@ import numpy as np
 import pytest
 
 import tasks
+from core.registry import Entry
 from core.stats import auroc, pearson, ranks, spearman
 from harness.cli import main
-from harness.probe import policies
 from harness.probe.metrics import pair_agreement, view_spread
 from harness.probe.run import probe
 from harness.probe.scoring import ALL_VIEWS, STATES, episode_record, step_series
 from harness.probe.sets import (
-    RECIPES,
     ProbeRecipe,
     cache_path,
-    cw10_set,
+    default_recipe,
     generate,
-    humanoid_set,
     load_set,
     probe_set,
     save_set,
@@ -33,11 +31,20 @@ from methods.base import Segment
 from runtime.config import RunConfig
 from runtime.segments import segment_frame_indices
 from runtime.video import VideoScorer
+from tasks.metaworld.expert import ExpertPolicy, scripted_expert
 from tests.runtime.test_scene import SIZE, TOL, FrameCatcher, LiveFrames
 
 SMALL = ProbeRecipe(experts=2, expert_tries=4, stops=(0.5,), stopped_seeds=1, noises=(1.5,), noisy_seeds=2,
                     random=3, max_steps=150)
 """9 episodes of 150 steps on window-close (its expert succeeds by step ~80)."""
+
+
+def use_small_recipe(monkeypatch: pytest.MonkeyPatch) -> None:
+    """cw10's registered probe kit with `SMALL` as its default recipe, for this test only."""
+    suite = tasks.get_suite("cw10")
+    assert suite.probe is not None
+    small = replace(suite, probe=replace(suite.probe, recipe=SMALL))
+    monkeypatch.setitem(tasks.SUITES._entries, "cw10", Entry("cw10", small, suite.description))
 QUIET = {"log": lambda *_: None}
 QUIET_PROBE = {**QUIET, "fit": False}  # the amplitude's fit is tested on its own below
 
@@ -92,7 +99,7 @@ def test_step_series_spreads_each_segment_over_its_steps():
 def test_the_expert_succeeds_on_every_cw10_task():
     recipe = ProbeRecipe(experts=1, expert_tries=3, stops=(), noises=(), random=0)
     for task in tasks.suite_tasks("cw10"):
-        s = cw10_set(task, recipe)
+        s = generate(task, recipe)
         experts = [e for e in s.episodes if e.behaviour == "expert"]
         assert len(experts) == 1, (task.key, s.notes)
         (e,) = experts
@@ -101,14 +108,14 @@ def test_the_expert_succeeds_on_every_cw10_task():
 
 
 def test_the_scripted_expert_holds_after_its_first_success():
-    pol = policies.ExpertPolicy("window-close", np.random.default_rng(0))
+    pol = ExpertPolicy("window-close", np.random.default_rng(0))
     obs = np.zeros(39)
     assert pol(obs, False).shape == (4,)
     a = pol(obs, True)
     np.testing.assert_array_equal(a[:3], 0.0)  # no hand motion once succeeded, the gripper as last commanded
     np.testing.assert_array_equal(pol(obs, False)[:3], 0.0)  # and it keeps holding
     with pytest.raises(KeyError, match="no SawyerNoSuchTaskV3Policy"):
-        policies.scripted_expert("no-such-task")
+        scripted_expert("no-such-task")
 
 
 @pytest.fixture(scope="module")
@@ -162,8 +169,8 @@ def test_probe_frames_equal_live_frames(suite, name, tmp_path):
         return lives[-1]
 
     recipe = (ProbeRecipe(experts=1, expert_tries=1, stops=(), noises=(), random=1, max_steps=9) if suite == "cw10"
-              else replace(RECIPES["humanoid"], passive=0, holds=1, noises=(), random=1, max_steps=9))
-    played = (cw10_set if suite == "cw10" else humanoid_set)(task, recipe, wrap=wrap)
+              else replace(default_recipe("humanoid"), passive=0, holds=1, noises=(), random=1, max_steps=9))
+    played = generate(task, recipe, wrap=wrap)
     save_set(played, tmp_path / "set.npz")
     cached = load_set(tmp_path / "set.npz")
     env = task.make_env(0)
@@ -241,7 +248,7 @@ def test_roboclip_scores_each_episode_once_and_vlm_rm_through_its_own_reward(sma
 
 def test_the_cli_prints_the_table_and_writes_the_files(small_set, capsys, tmp_path, monkeypatch):
     _, root = small_set
-    monkeypatch.setitem(RECIPES, "cw10", SMALL)
+    use_small_recipe(monkeypatch)
     out = tmp_path / "out"
     assert main(["probe", "--suite", "cw10", "--task", "window-close", "--method", "mvr", "--backbone", "synthetic",
                  "--cache", str(root), "--out", str(out), "--set", "mvr.min_updates=300"]) == 0
@@ -266,7 +273,7 @@ def test_the_cli_prints_the_table_and_writes_the_files(small_set, capsys, tmp_pa
 ])
 def test_bad_input_is_one_line(argv, match, capsys, small_set, monkeypatch):
     _, root = small_set
-    monkeypatch.setitem(RECIPES, "cw10", SMALL)
+    use_small_recipe(monkeypatch)
     assert main(["probe", "--backbone", "synthetic", "--cache", str(root), *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
@@ -297,7 +304,8 @@ def test_a_trained_run_adds_its_learned_signals(small_set, tmp_path):
 class BrightnessBackbone:
     """A frame-reading stand-in for a video VLM: a clip's score is its mean pixel value (so frames must exist)."""
 
-    is_synthetic = False
+    scores_states = False
+    reseed = staticmethod(lambda seed: None)  # deterministic: no draws
     needs_frames = True
     frames_per_clip = 2
     display_name = "brightness (test stand-in)"

@@ -162,11 +162,30 @@ def test_methods_see_the_base_variant_of_a_labelled_one():
     assert agent_kind(labelled) == "ppo"
 
 
+MOVED_AXIS_RUNS = {"cw10/push/mvr/default+vlm.synthetic_bias=az000=0.1/seed0": "1deee8ca86",
+                   "cw10/push/mvr/default+vlm.synthetic_bias=az090=0.2/seed0": "3f64195e90",
+                   "cw10/push/mvr/default+vlm=null+vlm.synthetic_bias=az000=0.1/seed0": "d975369822",
+                   "cw10/push/mvr/default+vlm=null+vlm.synthetic_bias=az090=0.2/seed0": "9b1afe6584",
+                   "cw10/push/task-only/seed0": "17e89505d0"}
+"""The runs of axes over the synthetic instrument's options, as planned before they moved to ``synthetic.*``."""
+
+
+@pytest.mark.parametrize("old", [True, False])
+def test_axes_over_moved_keys_keep_their_labels_directories_and_ids(old):
+    key = (lambda n: f"vlm.synthetic_{n}") if old else (lambda n: f"synthetic.{n}")
+    runs = plan("--methods", "mvr,task-only", "--backbones", "synthetic", "--tasks", "push",
+                "--set", f"{key('progress')}=task|null", "--set", f"{key('bias')}=az000=0.1|az090=0.2")
+    assert {r.name: r.id for r in runs} == MOVED_AXIS_RUNS  # (task-only renders nothing: no synthetic axis)
+    (fixed,) = plan("--methods", "mvr", "--backbones", "synthetic", "--tasks", "push", "--set", f"{key('noise')}=0.05")
+    assert (fixed.name, fixed.id, fixed.cfg.synthetic.noise) == ("cw10/push/mvr/seed0", "99a4d4b973", 0.05)
+
+
 def test_commas_split_values_except_for_tuple_and_string_keys():
     assert split_values("mvr.weight", "0.01,0.1,0.5") == ["0.01", "0.1", "0.5"]
     assert split_values("agent.net_arch", "32,32") == ["32,32"]
     assert split_values("agent.net_arch", "32,32|64,64") == ["32,32", "64,64"]
-    assert split_values("vlm.synthetic_bias", "az180=0.3,az000=-0.1") == ["az180=0.3,az000=-0.1"]
+    assert split_values("synthetic.bias", "az180=0.3,az000=-0.1") == ["az180=0.3,az000=-0.1"]
+    assert split_values("vlm.synthetic_bias", "az180=0.3,az000=-0.1") == ["az180=0.3,az000=-0.1"]  # its old key
 
 
 def test_stable_id_same_across_processes_changes_with_results_not_with_out_or_log(tmp_path):
@@ -491,8 +510,8 @@ def test_the_oracle_grid_fixes_its_vlm_and_labels_only_the_null_arm():
         c = r.cfg
         arms.setdefault((c.method, c.variant, c.label), set()).add((c.task, c.seed))
         if c.method == "mvr":
-            assert (c.vlm.backbone, c.vlm.synthetic_bias, c.vlm.synthetic_noise) == ("synthetic", "az000=0.3", 0.05)
-            assert c.vlm.synthetic_progress == ("null" if c.label else "task")
+            assert (c.vlm.backbone, c.synthetic.bias, c.synthetic.noise) == ("synthetic", "az000=0.3", 0.05)
+            assert c.synthetic.progress == ("null" if c.label else "task")
         else:
             assert c.vlm.backbone is None
     assert set(arms) == {("task-only", "sparse", None), ("mvr", "sparse", None), ("mvr", "sparse", "vlm=null"),

@@ -216,7 +216,7 @@ def _without(d: dict, *keys: str) -> dict:
 
 
 NEW_MVR = ("mvr.temperature", "mvr.reward_clip", "mvr.min_updates")
-NEW_VLM = ("vlm.synthetic_offset", "vlm.synthetic_span", "vlm.synthetic_clip_angle")
+NEW_VLM = ("synthetic.offset", "synthetic.span", "synthetic.clip_angle")
 
 
 def test_run_ids_change_only_where_behaviour_did() -> None:
@@ -232,16 +232,16 @@ def test_run_ids_change_only_where_behaviour_did() -> None:
         assert config_digest(now) == config_digest(_without(now, *NEW_VLM)), sets
     # an MVR run on the 0..1 instrument at the paper-literal calibration, set explicitly (the oracle grids): the id
     # of the same run made before these options existed
-    earlier = {"method": "mvr", "vlm.backbone": "synthetic", "vlm.synthetic_offset": 0.0, "vlm.synthetic_span": 1.0,
-               "vlm.synthetic_clip_angle": 0.0, "mvr.temperature": 1.0, "mvr.score_scale": 1.0,
+    earlier = {"method": "mvr", "vlm.backbone": "synthetic", "synthetic.offset": 0.0, "synthetic.span": 1.0,
+               "synthetic.clip_angle": 0.0, "mvr.temperature": 1.0, "mvr.score_scale": 1.0,
                "mvr.reward_clip": 0.0, "mvr.min_updates": 0, "mvr.max_epochs": 50}
     old = cfg(**earlier)
     assert config_digest(old) == config_digest(_without(old, *NEW_MVR, *NEW_VLM))
     # the defaults are other runs: MVR's calibration and the instrument's cosine units
     default = cfg(method="mvr", **{"vlm.backbone": "synthetic"})
     assert config_digest(default) != config_digest(old)
-    units_only = cfg(**{**earlier, "vlm.synthetic_offset": 0.20, "vlm.synthetic_span": 0.04,
-                        "vlm.synthetic_clip_angle": 90.0})
+    units_only = cfg(**{**earlier, "synthetic.offset": 0.20, "synthetic.span": 0.04,
+                        "synthetic.clip_angle": 90.0})
     assert config_digest(units_only) != config_digest(old)
     # VLM-RM at its earlier weight and raw fit: the earlier id; its new defaults: a new one
     vlm_rm = cfg(method="vlm-rm", **{"vlm_rm.weight": 0.1, "vlm_rm.standardize_targets": False})

@@ -48,7 +48,7 @@ def _expected_similarity(spec, ep, bias):
 
 def test_bonus_is_added_once_at_the_last_transition_and_survives_relabels(tmp_path):
     session, ended, spec, run = _session(tmp_path, "humanoid", "stand", steps=800, **{
-        "roboclip.weight": 2.0, "vlm.synthetic_bias": "cam_default=0.01"})
+        "roboclip.weight": 2.0, "synthetic.bias": "cam_default=0.01"})
     session.learn()
     buf, n_envs = session.buffer, 2
     assert session.method.view == "cam_default" and len(ended) >= 5
@@ -68,7 +68,7 @@ def test_bonus_is_added_once_at_the_last_transition_and_survives_relabels(tmp_pa
 
 def test_original_variant_trains_ppo_with_the_bonus_in_its_rollouts(tmp_path):
     session, ended, spec, run = _session(tmp_path, "humanoid", "stand", steps=512, variant="original", **{
-        "roboclip.ppo_n_steps": 64, "vlm.synthetic_bias": "cam_default=0.02"})
+        "roboclip.ppo_n_steps": 64, "synthetic.bias": "cam_default=0.02"})
     from stable_baselines3 import PPO
 
     assert isinstance(session.agent, PPO) and session.buffer is None

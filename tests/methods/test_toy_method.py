@@ -84,9 +84,9 @@ def test_a_toy_method_trains_checkpoints_and_resumes_identically(toy, tmp_path, 
 class _ScaledSparse(RewardMethod):
     """No per-step reward (its reward() must never be asked while training); variant ``hard``: the sparse reward."""
 
-    def __init__(self, cfg: Any, task: Any) -> None:
-        super().__init__(cfg, task)
-        self.shape = RewardShape(task_reward_scale=0.5, sparse_task_reward=cfg.variant == "hard")
+    @classmethod
+    def declared_shape(cls, cfg: Any, task: Any) -> RewardShape:
+        return RewardShape(task_reward_scale=0.5, sparse_task_reward=cfg.variant == "hard")
 
     def reward(self, states: np.ndarray) -> np.ndarray:
         raise AssertionError("shape.per_step is False: the runtime must not ask for r_VLM")

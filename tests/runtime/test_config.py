@@ -157,7 +157,8 @@ def test_every_float_field_refuses_nan_and_infinities(method, key, bad):
         ({"agent.buffer_size": 100}, "agent.buffer_size (100) must be >= agent.batch_size (256)"),
         ({"steps": 10**10}, "steps must be at most 1,000,000,000"),
         ({"seed": 2**31}, "seed must be at most 2,147,483,647"),
-        ({"vlm.synthetic_bias": "az180"}, "vlm.synthetic_bias expects view=value pairs"),
+        ({"synthetic.bias": "az180"}, "synthetic.bias expects view=value pairs"),
+        ({"vlm.synthetic_bias": "az180"}, "synthetic.bias expects view=value pairs"),  # the old key reads as it
         ({"vlm.backbone": "bogus"}, "vlm.backbone: unknown backbone 'bogus'"),
         ({"out": ""}, "out must be a directory path, got ''"),
     ],

@@ -98,7 +98,9 @@ def test_every_config_field_declares_its_identity(method: str) -> None:
 
 
 def _rules_of(method: str, enters: str) -> dict[str, Any]:
-    return {k: r.legacy for k, r in run_identity_rules(method).keys.items() if r.enters == enters}
+    """Key (as it enters the identity: a moved field under its old key) -> legacy value, of the rules ``enters``."""
+    rules = run_identity_rules(method)
+    return {rules.old_keys.get(k, k): r.legacy for k, r in rules.keys.items() if r.enters == enters}
 
 
 def test_the_declarations_hold_what_the_hand_kept_lists_held() -> None:
@@ -111,12 +113,13 @@ def test_the_declarations_hold_what_the_hand_kept_lists_held() -> None:
                                         "mvr.min_updates": 0}
     assert _rules_of("vlm-rm", "away") == {**common, "vlm_rm.standardize_targets": False}
     rules = run_identity_rules("mvr")
-    synthetic = {k for k, r in rules.keys.items() if ("vlm.backbone", "synthetic") in r.when}
+    synthetic = {rules.old_keys.get(k, k) for k, r in rules.keys.items() if ("vlm.backbone", "synthetic") in r.when}
     assert synthetic == {"vlm.synthetic_offset", "vlm.synthetic_span", "vlm.synthetic_clip_angle"}
     assert all(r.when == (("obs.visual", SET),) and r.enters == "always"
                for k, r in rules.keys.items() if k.startswith("obs."))
     log = {f"log.{k}" for k, _, _, _ in iter_keys(type(RunConfig().log))}
     assert set(_rules_of("mvr", "never")) == {"out", "env.h1_ankle_mesh", *log}
+    assert rules.old_keys["humanoid.h1_model"] == "env.h1_model"  # moved: enters under its old key
 
 
 @pytest.mark.parametrize("method", PROJECT_METHODS)
@@ -128,7 +131,7 @@ def test_never_keys_never_change_the_id(method: str) -> None:
              "log.wandb_entity": "e", "log.wandb_group": "g", "log.wandb_mode": "online"}
     cfg = resolve_config({**base, **moved})
     assert config_digest(cfg) == digest
-    assert not any(k == "out" or k.startswith("log.") or k == "env.h1_ankle_mesh" for k in identity(to_dict(cfg)))
+    assert not any(k == "out" or k.startswith("log.") or k.endswith("h1_ankle_mesh") for k in identity(to_dict(cfg)))
 
 
 # ------------------------------------------------------------------------------- a new field is safe by default

@@ -171,7 +171,7 @@ VISUAL_MVR = {  # 100-step episodes (`short_episodes`): episode ends, filmed epi
     "method": "mvr", "suite": "cw10", "task": "window-close", "steps": 608, "env.n_envs": 2,
     "agent.learning_starts": 200, "eval.every": 304, "eval.episodes": 1, "checkpoint.every": 304,
     "agent.batch_size": 32, "agent.net_arch": "32,32", "agent.buffer_size": 20000, "agent.gradient_steps": 1,
-    "log.progress": False, "log.tensorboard": False, "vlm.backbone": "synthetic", "vlm.synthetic_noise": 0.05,
+    "log.progress": False, "log.tensorboard": False, "vlm.backbone": "synthetic", "synthetic.noise": 0.05,
     "mvr.render_every": 1, "mvr.segment_length": 16, "mvr.segment_stride": 16, "mvr.update_every": 300,
     "mvr.min_segments": 8, "mvr.pairs_per_epoch": 256, "mvr.batch_pairs": 64, "mvr.max_epochs": 3,
     "mvr.hidden": 32, "mvr.embed_dim": 16, "obs.visual": "test", "obs.width": 32, "obs.height": 32,

@@ -78,7 +78,7 @@ def test_a_different_config_in_the_same_directory_is_refused(uninterrupted):
 TINY_RUN = {"steps": 608, "env.n_envs": 2, "agent.learning_starts": 200, "eval.every": 304, "eval.episodes": 1,
             "checkpoint.every": 304, "agent.batch_size": 32, "agent.net_arch": "32,32", "agent.buffer_size": 20000,
             "agent.gradient_steps": 1, "log.progress": False, "log.tensorboard": False,
-            "vlm.backbone": "synthetic", "vlm.synthetic_noise": 0.05}
+            "vlm.backbone": "synthetic", "synthetic.noise": 0.05}
 METHOD_RUNS = {  # humanoid episodes end early (falls), so filmed episodes come soon; task-only: MetaWorld mid-episode
     "task-only": ("cw10", "window-close", {}),
     "mvr": ("humanoid", "stand", {"mvr.render_every": 1, "mvr.segment_length": 16, "mvr.segment_stride": 16,

@@ -21,7 +21,7 @@ def _cfg(tmp_path: Path, **values: object):
 
 def test_a_training_run_and_a_loaded_run_differ_only_where_loading_needs_less(tmp_path):
     cfg = _cfg(tmp_path)
-    task = get_task(cfg.suite, cfg.task).configured(cfg.env)
+    task = get_task(cfg.suite, cfg.task).configured(cfg.suite_config)
     train = build_run_parts(cfg, task)
     load = build_run_parts(cfg, task, loading=True, record_physics=True)
     try:

@@ -92,7 +92,8 @@ class LiveFrames(gym.Wrapper):
 class FrameCatcher:
     """Stands in for a VLM backbone: keeps every clip it is asked to encode."""
 
-    is_synthetic = False
+    scores_states = False
+    reseed = staticmethod(lambda seed: None)  # deterministic: no draws
     display_name = "frame catcher"
 
     def __init__(self, frames_per_clip: int) -> None:
@@ -208,7 +209,7 @@ def test_every_cw10_schedule_scores_the_live_frames(name: str, tmp_path: Any) ->
 @pytest.mark.slow
 @pytest.mark.parametrize("name", HUMANOID)
 def test_humanoid_schedules_score_the_live_frames(name: str, tmp_path: Any) -> None:
-    _check_scored_frames(tasks.get_task("humanoid", name).configured(RunConfig().env), tmp_path)
+    _check_scored_frames(tasks.get_task("humanoid", name).configured(), tmp_path)
 
 
 def test_drawing_in_another_episodes_scene_is_seen() -> None:
@@ -287,7 +288,7 @@ def _model_fields(model: mujoco.MjModel) -> dict[str, np.ndarray]:
 @pytest.mark.parametrize("suite,name", [("cw10", n) for n in _cw10_names()] + [("humanoid", n) for n in HUMANOID])
 def test_resets_write_no_model_field_outside_the_scene(suite: str, name: str) -> None:
     """`SCENE_FIELDS` is complete for every shipped task: three resets change no other model field."""
-    task = tasks.get_task(suite, name).configured(RunConfig().env)
+    task = tasks.get_task(suite, name).configured()
     env = task.make_env(0)
     try:
         model, _ = task.handles(env)

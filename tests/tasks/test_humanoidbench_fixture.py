@@ -13,7 +13,7 @@ import pytest
 import core.assets as assets
 import tasks
 from harness.cli import main
-from runtime.config import EnvConfig
+from tasks.humanoid import HumanoidConfig
 from tasks.humanoid.catalog import TASK_TABLE
 from tasks.humanoid.env import H1Env
 
@@ -75,8 +75,8 @@ def test_humanoidbench_contacts_and_inertia() -> None:
 
 def test_menagerie_option_builds_and_is_recorded(transitions: dict[str, np.ndarray]) -> None:
     spec = tasks.get_task("humanoid", "stand")
-    default = spec.configured(EnvConfig())
-    menagerie = spec.configured(EnvConfig(h1_model="menagerie"))
+    default = spec.configured(HumanoidConfig())
+    menagerie = spec.configured(HumanoidConfig(h1_model="menagerie"))
     assert "humanoidbench" in default.env_version and "menagerie" in menagerie.env_version
     assert default.env_version != menagerie.env_version and default.env_version == spec.env_version
     env = menagerie.make_env(0)
@@ -84,7 +84,7 @@ def test_menagerie_option_builds_and_is_recorded(transitions: dict[str, np.ndarr
     dq, _, _ = replay(env.unwrapped, transitions, "stand")
     assert dq > 100 * MAX_DQPOS  # a different physics: far from HumanoidBench's transitions
     cw10 = tasks.get_task("cw10", "window-close")
-    assert cw10.configured(EnvConfig(h1_model="menagerie")) is cw10  # other suites ignore the H1 fields
+    assert cw10.configured(HumanoidConfig(h1_model="menagerie")) is cw10  # other suites ignore the H1 fields
 
 
 def test_missing_ankle_mesh_fails_the_run_at_once(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
@@ -102,7 +102,7 @@ def test_missing_ankle_mesh_fails_the_run_at_once(monkeypatch: pytest.MonkeyPatc
     assert str(tmp_path / "cache" / "assets" / "humanoidbench" / "h1_ankle_link.stl") in err
     assert not out.exists()
     # the menagerie option needs no asset: it gets past resolution (checked without training)
-    spec = tasks.get_task("humanoid", "stand").configured(EnvConfig(h1_model="menagerie"))
+    spec = tasks.get_task("humanoid", "stand").configured(HumanoidConfig(h1_model="menagerie"))
     assert "menagerie" in spec.env_version
 
 
@@ -118,7 +118,7 @@ def test_meta_records_the_model_and_check_refuses_mixing(tmp_path: Path) -> None
         cfg = resolve_config({"steps": 1000, "out": str(tmp_path), "suite": "humanoid", "task": "stand",
                               "seed": seed, "env.h1_model": model})
         run = RunDir(run_dir(cfg))
-        run.create(cfg, tasks.get_task(cfg.suite, cfg.task).configured(cfg.env))
+        run.create(cfg, tasks.get_task(cfg.suite, cfg.task).configured(cfg.suite_config))
         (run.path / "eval.csv").write_text("step,return_mean,return_std,success_rate,episodes\n1000,5.0,1.0,0.0,2\n")
         versions[model] = json.loads((run.path / "meta.json").read_text())["env_version"]
     assert "humanoidbench-h1_pos" in versions["humanoidbench"] and "menagerie" in versions["menagerie"]

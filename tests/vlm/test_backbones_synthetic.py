@@ -105,7 +105,7 @@ def test_scale_offset_embed_dim_and_explicit_progress() -> None:
 def test_synthetic_is_labelled_as_a_test_instrument_everywhere() -> None:
     bb = make_backbone("synthetic", task=FakeTask())
     assert LABEL == "synthetic (test instrument, not a VLM)"
-    assert bb.is_synthetic and not bb.needs_frames and bb.frames_per_clip == 0
+    assert bb.scores_states and not bb.needs_frames and bb.frames_per_clip == 0
     assert LABEL in bb.description and LABEL in repr(bb) and bb.display_name == LABEL and bb.info()["label"] == LABEL
     assert LABEL in BACKBONES.entry("synthetic").description
     with pytest.raises(TypeError, match="reads states"):
@@ -151,16 +151,16 @@ def test_the_run_config_selects_the_null_vlm() -> None:
     from tasks import get_task
 
     spec = get_task("cw10", "push")
-    cfg = resolve_config({"method": "mvr", "vlm.backbone": "synthetic", "vlm.synthetic_progress": "null"})
+    cfg = resolve_config({"method": "mvr", "vlm.backbone": "synthetic", "synthetic.progress": "null"})
     assert VideoScorer(cfg, spec, "synthetic", None).backbone.null
     assert not VideoScorer(resolve_config({"method": "mvr"}), spec, "synthetic", None).backbone.null
-    units = resolve_config({"method": "mvr", "vlm.synthetic_offset": 0.0, "vlm.synthetic_span": 1.0,
-                            "vlm.synthetic_clip_angle": 0.0})
+    units = resolve_config({"method": "mvr", "synthetic.offset": 0.0, "synthetic.span": 1.0,
+                            "synthetic.clip_angle": 0.0})
     bb = VideoScorer(units, spec, "synthetic", None).backbone
     assert (bb.offset, bb.scale, bb.clip_angle) == (0.0, 1.0, 0.0)
     bb = VideoScorer(resolve_config({"method": "mvr"}), spec, "synthetic", None).backbone
     assert (bb.offset, bb.scale, bb.clip_angle) == (0.20, 0.04, 90.0)
-    with pytest.raises(ConfigError, match="vlm.synthetic_span must be > 0"):
-        resolve_config({"method": "mvr", "vlm.synthetic_span": 0.0})
-    with pytest.raises(ConfigError, match="vlm.synthetic_progress must be one of task, null, got 'oracle'"):
-        resolve_config({"method": "mvr", "vlm.synthetic_progress": "oracle"})
+    with pytest.raises(ConfigError, match=r"synthetic\.span must be > 0"):
+        resolve_config({"method": "mvr", "synthetic.span": 0.0})
+    with pytest.raises(ConfigError, match="synthetic.progress must be one of task, null, got 'oracle'"):
+        resolve_config({"method": "mvr", "synthetic.progress": "oracle"})

@@ -49,10 +49,10 @@ class VideoTextBackbone(ABC):
     """Square frame size the model consumes; render at this size to skip resizing."""
     embed_dim: int = 0
     """Embedding width D."""
-    is_synthetic: bool = False
-    """True only for the synthetic test instrument, which reads states instead of frames."""
+    scores_states: bool = False
+    """True where it scores segments' states (`encode_states`) instead of frames and prompts: no prompt is encoded."""
     needs_frames: bool = True
-    """False where nothing needs rendering (the synthetic backbone)."""
+    """False where nothing needs rendering (a backbone that scores states)."""
     pooling: str | None = None
     """How an image model pools a clip's frames (``"mean"``), None for video models."""
 
@@ -72,6 +72,11 @@ class VideoTextBackbone(ABC):
     def encode_text(self, texts: Sequence[str]) -> np.ndarray:
         """N prompts -> float32[N, D], rows L2-normalised."""
 
+    def encode_states(self, states: np.ndarray, views: str | Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """(embeddings float32[B, D], scores float32[B]) of segments' states[B, T, obs_dim] seen from ``views`` (one
+        or B), for a backbone that `scores_states`; others score frames."""
+        raise TypeError(f"{self.name or type(self).__name__} scores frames, not states: call score(frames, prompt)")
+
     def similarity(self, video_emb: np.ndarray, text_emb: np.ndarray) -> np.ndarray:
         """[B] cosine similarity of video embeddings with one text embedding (or one per row)."""
         return cosine_similarity(video_emb, text_emb)
@@ -87,6 +92,9 @@ class VideoTextBackbone(ABC):
         emb = self.encode_video(frames)
         return emb, self.similarity(emb, self.prompt_embedding(prompt))
 
+    def reseed(self, seed: int | Sequence[int]) -> None:  # noqa: B027  (deterministic models draw nothing)
+        """Draw the backbone's random numbers (a noisy instrument's) from ``seed`` on; deterministic ones ignore it."""
+
     def state_dict(self) -> dict[str, Any]:
         """What shapes the backbone's future outputs beyond its weights (a generator's state), for checkpoints;
         empty for deterministic models."""
@@ -100,7 +108,7 @@ class VideoTextBackbone(ABC):
         return {
             "name": self.name, "display_name": self.display_name, "description": self.description,
             "frames_per_clip": self.frames_per_clip,
-            "image_size": self.image_size, "embed_dim": self.embed_dim, "is_synthetic": self.is_synthetic,
+            "image_size": self.image_size, "embed_dim": self.embed_dim, "scores_states": self.scores_states,
             "pooling": self.pooling,
         }
 

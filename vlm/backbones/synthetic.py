@@ -24,6 +24,9 @@ a real model's narrow range. ``clip_angle=0`` gives ``[s, sqrt(1 - s^2), 0, ...]
 cosine's range would make every pair of clips look alike). It lets every reward
 method run end to end where no VLM weights exist, and lets tests check what a method learns from a
 known signal, including a known view bias.
+
+A run sets these options in its ``synthetic.*`` config section (`vlm.backbones.synthetic_options`), which the
+backbone's registration turns into this factory's keyword options.
 """
 
 from __future__ import annotations
@@ -34,24 +37,16 @@ from typing import Any
 import numpy as np
 
 from vlm.backbones.base import VideoTextBackbone
+from vlm.backbones.synthetic_options import CLIP_ANGLE, VLM_OFFSET, VLM_SPAN
 
 LABEL = "synthetic (test instrument, not a VLM)"
-VLM_OFFSET = 0.20
-"""Default score of a segment with no progress: a cosine where ViCLIP's and CLIP's video/image-text similarities
-of a scene and its prompt lie (about 0.15-0.35; their contrastive logit scale is 100, so 0.04 apart is already
-e^4 = 55:1 odds)."""
-VLM_SPAN = 0.04
-"""Default score added by full progress: the few hundredths by which a real VLM's cosine separates a failed from
-a successful clip."""
-CLIP_ANGLE = 90.0
-"""Default angle (degrees) the clip embeddings turn from no to full progress, orthogonal to the text."""
 
 
 class SyntheticBackbone(VideoTextBackbone):
     """Scores from states: progress + per-view bias + seeded noise; see the module docstring."""
 
     name = "synthetic"
-    is_synthetic = True
+    scores_states = True
     needs_frames = False
     frames_per_clip = 0
     """It consumes no frames: nothing needs rendering for it."""
