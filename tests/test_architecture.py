@@ -214,3 +214,19 @@ def test_nothing_outside_the_suite_packages_names_a_suite():
                         and rel not in SUITE_DEFAULTS):
                     hits.append(f"{rel}:{node.lineno}: {node.value!r}")
     assert hits == []
+
+
+def test_the_runtime_names_no_backbone():
+    """A backbone is one registration with its own options section: `runtime/` neither branches on a backbone's
+    name nor mentions the test instrument (the issue's ``grep -rn synthetic runtime/``)."""
+    from vlm.backbones import BACKBONES
+
+    names = set(BACKBONES.names())
+    hits = []
+    for path in sorted((ROOT / "runtime").rglob("*.py")):
+        rel = path.relative_to(ROOT).as_posix()
+        text = path.read_text()
+        hits += [f"{rel}:{n}: {line.strip()}" for n, line in enumerate(text.splitlines(), 1) if "synthetic" in line]
+        hits += [f"{rel}:{node.lineno}: {node.value!r}" for node in ast.walk(ast.parse(text, rel))
+                 if isinstance(node, ast.Constant) and node.value in names]
+    assert hits == []

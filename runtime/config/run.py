@@ -1,6 +1,6 @@
 """`RunConfig`: the run's top-level keys and its sections; `config_class` adds the chosen method's registered
 section (so a run's config, and its id, holds only what it uses) and the sections suites and backbones register
-(`core.config_sections.SECTIONS`: ``humanoid.*``, ``synthetic.*``)."""
+(`core.config_sections.SECTIONS`: ``humanoid.*``, a backbone's options)."""
 
 from __future__ import annotations
 
