@@ -1,7 +1,7 @@
 """Sweeps: grid expansion and counts, stable ids, run-directory labels, the local backend (two runs at once, a
 killed sweep rerun), worker failures and retries, and the Ray backend on a real local cluster.
 
-The training tests use tiny runs (1600 steps, 32x32 networks); a shared fixture runs the killed-and-rerun
+The training tests use tiny runs (400 steps, 32x32 networks); a shared fixture runs the killed-and-rerun
 sweep once for two tests.
 """
 
@@ -42,10 +42,17 @@ from harness.sweep import (
 from runtime.config import resolve_config
 from runtime.runs import RunDir, atomic_write_json, column_name, run_dir
 
-TINY = ["--set", "env.n_envs=2", "--set", "agent.learning_starts=200", "--set", "agent.net_arch=32,32",
-        "--set", "agent.batch_size=32", "--set", "agent.gradient_steps=1", "--set", "agent.buffer_size=10000",
-        "--set", "eval.episodes=1", "--set", "eval.every=800", "--set", "log.progress=false",
-        "--set", "log.tensorboard=false", "--steps", "1600"]
+
+def tiny(steps: int) -> list[str]:
+    """Sweep flags of tiny runs of ``steps`` steps (two evaluations: half-way and at the end)."""
+    return ["--set", "env.n_envs=2", "--set", "agent.learning_starts=200", "--set", "agent.net_arch=32,32",
+            "--set", "agent.batch_size=32", "--set", "agent.gradient_steps=1", "--set", "agent.buffer_size=10000",
+            "--set", "eval.episodes=1", "--set", f"eval.every={steps // 2}", "--set", "log.progress=false",
+            "--set", "log.tensorboard=false", "--steps", str(steps)]
+
+
+TINY = tiny(1600)  # runs long enough to be stopped mid-run after their first evaluation (test_stops)
+SHORT = tiny(400)  # the sweeps here: each run past learning_starts, trained and evaluated; start-up is most of it
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -368,7 +375,7 @@ def test_a_run_another_process_trains_is_reported_and_left_alone(tmp_path, capsy
 def killed_then_rerun(tmp_path_factory):
     """A 3-run sweep with one worker, SIGKILLed once its first run completed; then rerun with two workers."""
     out = tmp_path_factory.mktemp("killed")
-    grid = ["sweep", "--tasks", "window-close", "--methods", "task-only", "--seeds", "0-2", *TINY, "--out", str(out)]
+    grid = ["sweep", "--tasks", "window-close", "--methods", "task-only", "--seeds", "0-2", *SHORT, "--out", str(out)]
     proc = harness(*grid, "--workers", "1")
     deadline = time.time() + 400
     while not list(out.glob("cw10/*/*/seed*/summary.json")):
@@ -473,7 +480,7 @@ methods = ["task-only"]
 seeds = "0-1"
 """)
         out = tmp_path / "runs"
-        proc = harness("sweep", "--spec", str(spec), *TINY, "--out", str(out), "--backend", "ray",
+        proc = harness("sweep", "--spec", str(spec), *SHORT, "--out", str(out), "--backend", "ray",
                        "--address", f"127.0.0.1:{port}", "--retries", "1", env=env)
         stdout, _ = proc.communicate(timeout=600)
         assert proc.returncode == 1, stdout  # one run failed

@@ -155,9 +155,12 @@ def test_the_fitted_update_count_survives_a_checkpoint() -> None:
 
 def _viclip_like(span: float, seed: int = 0, variant: str | None = None) -> tuple[float, float, float]:
     """(held-out Spearman of f with progress, w * r_VLM spread high - low progress, sd of f) of the shipped
-    default fit (or ``variant``'s) on segments scored 0.20 + span * progress + noise, at MVR's default weight 0.1."""
+    default fit (or ``variant``'s) on segments scored 0.20 + span * progress + noise, at MVR's default weight 0.1.
+
+    Segments of 2 states: each of the default fit's 10,000+ updates passes 24 segments' states through the
+    512-wide model, so the segment length sets most of this test's time; the claim is about the score range."""
     rng = np.random.default_rng(seed)
-    dim, t, n = 8, 8, 240
+    dim, t, n = 8, 2, 240
     u = rng.normal(size=dim)
     u /= np.linalg.norm(u)
 

@@ -14,6 +14,7 @@ import re
 import shutil
 import tempfile
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -45,17 +46,18 @@ def _rows(path, name="eval.csv"):
 
 
 @pytest.fixture
-def whole(toy, tmp_path):
-    """The uninterrupted run."""
-    return train(resolve_config({**TINY, "out": str(tmp_path / "whole")}), log=lambda *_: None)
+def whole(made, toy, tmp_path):
+    """The uninterrupted run: this test's own copy of the one `made` trained (``.path``: its run directory)."""
+    root, path = made
+    shutil.copytree(root / "whole", tmp_path / "whole")
+    return SimpleNamespace(path=tmp_path / "whole" / path.relative_to(root / "whole"))
 
 
 @pytest.fixture
-def killed(toy, tmp_path, monkeypatch):
-    """The same run killed after its second checkpoint: ``checkpoint/`` at 608, ``checkpoint.prev/`` at 304."""
-    cfg = resolve_config({**TINY, "out": str(tmp_path / "killed")})
-    train_killed(cfg, monkeypatch, after=2)
-    path = run_dir(cfg)
+def killed(made, toy, tmp_path):
+    """The same run killed after its second checkpoint: ``checkpoint/`` at 608, ``checkpoint.prev/`` at 304 (this
+    test's own copy of the one `made` trained)."""
+    cfg, path = _copy_killed(made, 2, tmp_path)
     assert [json.loads((path / d / "state.json").read_text())["step"] for d in CHECKPOINT_DIRS] == [608, 304]
     return cfg, path
 
@@ -158,8 +160,9 @@ def test_a_kill_before_the_first_checkpoint_leaves_no_duplicate_rows(whole, toy,
 
 @pytest.fixture(scope="module")
 def made(tmp_path_factory):
-    """Made once for the table below: the whole run, and the run killed after its first and after its second
-    checkpoint (``checkpoint/`` at 304; ``checkpoint/`` at 608 and ``checkpoint.prev/`` at 304)."""
+    """Made once for the module (`whole` and `killed` hand each test a copy, the tables below copy too): the whole
+    run, and the run killed after its first and after its second checkpoint (``checkpoint/`` at 304; ``checkpoint/``
+    at 608 and ``checkpoint.prev/`` at 304)."""
     root = tmp_path_factory.mktemp("made")
     with registered_toy(), pytest.MonkeyPatch.context() as mp:
         whole = train(resolve_config({**TINY, "out": str(root / "whole")}), log=lambda *_: None).path

@@ -44,35 +44,52 @@ HUMANOID = ["stand", "sit_hard", "balance_hard"]
 
 class LiveFrames(gym.Wrapper):
     """Below `TrackedEnv`: renders the live env at every instant an action is taken from, on a copy of the live
-    model made right after each reset (so the scene is whatever the reset wrote), from every rig view."""
+    model made right after each reset (so the scene is whatever the reset wrote), from every rig view.
 
+    ``episodes[e][t][view]`` is that picture. Each instant keeps a copy of the live data and each reset a copy of
+    every numeric field of the live model; a picture is drawn from them when first looked at (only the frames a
+    test compares cost a render), on the renderer's model copy holding that reset's fields; ``lazy=False`` draws
+    every picture at its instant (for frames looked at after the env is closed)."""
 
-    def __init__(self, env: gym.Env, task: Any, size: int = SIZE, views: list[str] | None = None) -> None:
+    def __init__(self, env: gym.Env, task: Any, size: int = SIZE, views: list[str] | None = None,
+                 lazy: bool = True) -> None:
         super().__init__(env)
-        self.task, self.size = task, size
+        self.task, self.size, self.lazy = task, size, lazy
         self.views = views or task.camera_rig.names()
-        self.episodes: list[list[dict[str, np.ndarray]]] = []
+        self.episodes: list[list[_Instant]] = []
+        self._fields: list[dict[str, np.ndarray]] = []  # per episode: the live model as its reset left it
+        self._applied = 0  # the episode whose fields the renderer's model holds
         self._renderer: SceneRenderer | None = None
 
     def _draw(self) -> None:
         _, data = self.task.handles(self.env)
+        instant = _Instant(self, len(self.episodes) - 1, copy.copy(data))
+        self.episodes[-1].append(instant)
+        if not self.lazy:
+            for view in self.views:
+                instant[view]
+
+    def picture(self, instant: _Instant, view: str) -> np.ndarray:
+        """``view`` of ``instant``: its data copy's kinematics on the model copy as its episode's reset left it
+        (MetaWorld's reset leaves positions from before its last qpos write), drawn on that model copy."""
         assert self._renderer is not None
-        # kinematics of the live state on a copy of its data (MetaWorld's reset leaves positions from before its
-        # last qpos write), on the copy of the live model: the picture of this instant
-        live = copy.copy(data)
-        mujoco.mj_forward(self._renderer.model, live)
-        self.episodes[-1].append({v: self._renderer.render(v, data=live) for v in self.views})
+        if instant.episode != self._applied:  # every numeric field of the live model as this reset left it
+            for name, value in self._fields[instant.episode].items():
+                target = getattr(self._renderer.model, name)
+                if target.shape == value.shape and not np.array_equal(target, value, equal_nan=True):
+                    target[...] = value
+            self._applied = instant.episode
+        if not instant.forwarded:  # once: on the fields of its own episode
+            mujoco.mj_forward(self._renderer.model, instant.data)
+            instant.forwarded = True
+        return self._renderer.render(view, data=instant.data)
 
     def reset(self, **kwargs: Any) -> Any:
         out = self.env.reset(**kwargs)
         model, _ = self.task.handles(self.env)
         if self._renderer is None:  # a copy of the live model now
             self._renderer = SceneRenderer(model, self.task.camera_rig, self.size, self.size)
-        else:  # every numeric field of the live model as this reset left it (not only the scene's)
-            for name, value in _model_fields(model).items():
-                target = getattr(self._renderer.model, name)
-                if target.shape == value.shape and not np.array_equal(target, value, equal_nan=True):
-                    target[...] = value
+        self._fields.append(_model_fields(model))
         self.episodes.append([])
         self._draw()
         return out
@@ -87,6 +104,23 @@ class LiveFrames(gym.Wrapper):
         if self._renderer is not None:
             self._renderer.close()
         super().close()
+
+
+class _Instant:
+    """One instant of a `LiveFrames` episode (a copy of the live data): ``[view]`` is its live picture from that
+    view, drawn when first asked for."""
+
+    def __init__(self, live: LiveFrames, episode: int, data: mujoco.MjData) -> None:
+        self.live, self.episode, self.data = live, episode, data
+        self.forwarded = False
+        self.frames: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, view: str) -> np.ndarray:
+        if view not in self.live.views:
+            raise KeyError(view)
+        if view not in self.frames:
+            self.frames[view] = self.live.picture(self, view)
+        return self.frames[view]
 
 
 class FrameCatcher:
@@ -185,11 +219,12 @@ def _check_scored_frames(task: Any, tmp_path: Any) -> None:
                         diff = np.abs(clips.astype(int) - want.astype(int)).max()
                         assert diff <= TOL, (f"{task.key} {name}: env {ep.env_rank} episode {ep.index} view {view}: "
                                              f"max pixel difference {diff}")
-                    if not record:
+                    if not record or (ep.env_rank, ep.index) not in ((0, 0), (1, 1)):
                         continue
-                    # the recording holds the scene: its frames re-render to the live ones from the file alone
+                    # the recording holds the scene: its frames re-render to the live ones from the file alone (env
+                    # 0's first episode), and on another env's model (env 1's second episode, after its auto-reset)
                     rec = read_recording(recording_path(tmp_path / name, ep.index))
-                    again = rerender(rec, model=None if ep.index == 0 else model)  # once from the file alone
+                    again = rerender(rec, model=None if ep.env_rank == 0 else model)
                     for view in rec.views:
                         want = np.stack([live[int(t)][view] for t in rec.frame_steps[view]])
                         assert np.abs(again[view].astype(int) - want.astype(int)).max() <= TOL
@@ -343,7 +378,7 @@ def test_inspect_draws_every_frame_in_its_own_episodes_scene(tmp_path: Any, monk
 
     def with_live(task: Any, seed: int, record: bool, sparse: bool, visual: Any = None) -> Any:
         def _make() -> TrackedEnv:
-            live = LiveFrames(task.make_env(seed), task, size=48, views=["az090"])
+            live = LiveFrames(task.make_env(seed), task, size=48, views=["az090"], lazy=False)  # read after close
             lives.append(live)
             return TrackedEnv(live, record_physics=record, handles=task.handles)
         return _make if record else real_make(task, seed, record, sparse, visual)
