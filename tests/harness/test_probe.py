@@ -165,7 +165,7 @@ def test_probe_frames_equal_live_frames(suite, name, tmp_path):
     lives: list[LiveFrames] = []
 
     def wrap(env):
-        lives.append(LiveFrames(env, task))
+        lives.append(LiveFrames(env, task, lazy=False))  # frames read after the env is closed
         return lives[-1]
 
     recipe = (ProbeRecipe(experts=1, expert_tries=1, stops=(), noises=(), random=1, max_steps=9) if suite == "cw10"
