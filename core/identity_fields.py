@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field, fields, is_dataclass
-from functools import cache
+from functools import cache, cached_property
 from types import MappingProxyType
 from typing import Any, Literal
 
@@ -113,7 +113,7 @@ class IdentityRules:
     old_keys: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
     """A moved field's key -> the key it enters the identity under (its old one, `moved`)."""
 
-    @property
+    @cached_property
     def new_keys(self) -> dict[str, str]:
         """Old key -> the moved field's key today (how a config naming the old key is read)."""
         return {old: new for new, old in self.old_keys.items()}

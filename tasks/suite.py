@@ -105,8 +105,6 @@ class Suite:
         wrong = [t.key for t in self.tasks if t.suite != self.name]
         if wrong:
             raise ValueError(f"suite {self.name!r}: tasks of another suite: {', '.join(wrong)}")
-        if self.config is not None and not getattr(self.config, "SECTION", ""):
-            raise ValueError(f"suite {self.name!r}: its config class {self.config.__name__} has no SECTION name")
 
     @property
     def section(self) -> str | None:

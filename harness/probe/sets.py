@@ -24,7 +24,7 @@ from core.fetch import cache_root
 from harness.probe.policies import Behaviour, Policy, hold_policy, random_policy
 from runtime.envs import TrackedEnv
 from runtime.runs.io import atomic_write_bytes
-from tasks import get_suite
+from tasks import SUITES, get_suite
 from tasks.base import TaskSpec
 from tasks.suite import PROBE_FORMAT, ExpertFactory, ProbeKit, ProbeRecipe
 
@@ -82,8 +82,6 @@ def probe_kit(suite: str) -> ProbeKit:
     """The probe kit a suite registered (`tasks.suite.Suite.probe`); a suite without one fails saying so."""
     kit = get_suite(suite).probe
     if kit is None:
-        from tasks import SUITES
-
         with_kit = [n for n in SUITES.names() if SUITES.get(n).probe is not None]
         raise KeyError(f"suite {suite!r} registers no probe kit (Suite.probe); probe sets exist for: "
                        f"{', '.join(with_kit)}")
