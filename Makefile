@@ -22,6 +22,9 @@ EXTRAS_cpu := dev,ray
 EXTRAS_cuda := dev,ray,cuda
 EXTRAS := $(EXTRAS_$(ACCEL))
 PYTEST_ARGS ?=
+# Test processes (pytest-xdist): one per core, at most 4 (each holds its own JAX, torch and MuJoCo); on CI's 2 cores
+# the suite takes about 12 min instead of 20. TEST_WORKERS=0 runs every test in one process (e.g. for pdb).
+TEST_WORKERS ?= auto
 export XLA_FLAGS ?= --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1
 
 .PHONY: install demo test lint typecheck doctor clean-demo
@@ -53,7 +56,7 @@ demo: install
 test: install
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
-	$(PY) -m pytest -q $(PYTEST_ARGS)
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --maxprocesses=4 $(PYTEST_ARGS)
 
 lint: install
 	$(VENV)/bin/ruff check .

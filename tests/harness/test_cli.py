@@ -54,7 +54,8 @@ def test_list_shows_suites_tasks_methods_agents(capsys):
     assert "tqc" in out and "sac" in out
 
 
-def test_config_lists_every_key_with_docs(capsys):
+def test_config_lists_every_key_with_docs(capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "200")  # the docs wrap at the terminal's width (80 in a pytest-xdist worker)
     _, out, _ = run_cli(capsys, "config")
     assert "agent.batch_size" in out and "256" in out and "Transitions per gradient step" in out
     _, out, _ = run_cli(capsys, "config", "--set", "agent.gamma=0.9")
