@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import zlib
+from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -33,6 +34,7 @@ from runtime.segments import segment_frame_indices
 from runtime.video import VideoScorer
 from tasks.metaworld.expert import ExpertPolicy, scripted_expert
 from tests.runtime.test_scene import SIZE, TOL, FrameCatcher, LiveFrames
+from vlm.backbones.base import VideoTextBackbone
 
 SMALL = ProbeRecipe(experts=2, expert_tries=4, stops=(0.5,), stopped_seeds=1, noises=(1.5,), noisy_seeds=2,
                     random=3, max_steps=150)
@@ -301,33 +303,30 @@ def test_a_trained_run_adds_its_learned_signals(small_set, tmp_path):
         probe(checkpoint=run, tasks=["hammer"], recipe=SMALL, cache=root, **QUIET_PROBE)
 
 
-class BrightnessBackbone:
-    """A frame-reading stand-in for a video VLM: a clip's score is its mean pixel value (so frames must exist)."""
+class BrightnessBackbone(VideoTextBackbone):
+    """A frame-reading, deterministic stand-in for a video VLM: a clip's score is its mean pixel value (so frames
+    must exist)."""
 
-    scores_states = False
-    reseed = staticmethod(lambda seed: None)  # deterministic: no draws
-    needs_frames = True
+    name = "brightness"
     frames_per_clip = 2
-    display_name = "brightness (test stand-in)"
+    embed_dim = 2
 
     def __init__(self, **_: object) -> None:
-        pass
+        super().__init__()
 
-    def prompt_embedding(self, prompt: str) -> np.ndarray:
-        return np.ones(2, np.float32)
+    @property
+    def display_name(self) -> str:
+        return "brightness (test stand-in)"
 
-    def encode_text(self, texts: list[str]) -> np.ndarray:
+    def encode_text(self, texts: Sequence[str]) -> np.ndarray:
         return np.ones((len(texts), 2), np.float32)
 
     def encode_video(self, frames: np.ndarray) -> np.ndarray:
         m = frames.reshape(len(frames), -1).mean(axis=1) / 255.0
         return np.stack([m, 1 - m], axis=1).astype(np.float32)
 
-    def similarity(self, emb: np.ndarray, text: object) -> np.ndarray:
-        return emb[:, 0]
-
-    def state_dict(self) -> dict:
-        return {}
+    def similarity(self, video_emb: np.ndarray, text_emb: np.ndarray) -> np.ndarray:
+        return video_emb[:, 0]
 
 
 def test_a_frame_reading_backbone_renders_the_probe_episodes(small_set, monkeypatch):

@@ -10,6 +10,7 @@ after its reset. The negative controls show that drawing in another scene (the b
 from __future__ import annotations
 
 import copy
+from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -28,6 +29,7 @@ from runtime.envs import TrackedEnv
 from runtime.recording import read_recording, recording_path, rerender
 from runtime.segments import segment_frame_indices
 from runtime.video import VideoScorer
+from vlm.backbones.base import VideoTextBackbone
 
 SIZE = 32  # small frames: the comparison is exact at any size
 EPISODE = 6  # steps per episode: resets within few steps
@@ -123,26 +125,30 @@ class _Instant:
         return self.frames[view]
 
 
-class FrameCatcher:
-    """Stands in for a VLM backbone: keeps every clip it is asked to encode."""
+class FrameCatcher(VideoTextBackbone):
+    """Stands in for a VLM backbone (deterministic, frame-reading): keeps every clip it is asked to encode."""
 
-    scores_states = False
-    reseed = staticmethod(lambda seed: None)  # deterministic: no draws
-    display_name = "frame catcher"
+    name = "frame-catcher"
+    embed_dim = 4
 
     def __init__(self, frames_per_clip: int) -> None:
+        super().__init__()
         self.frames_per_clip = frames_per_clip
         self.clips: list[np.ndarray] = []
+
+    @property
+    def display_name(self) -> str:
+        return "frame catcher"
 
     def encode_video(self, frames: np.ndarray) -> np.ndarray:
         self.clips.append(np.array(frames))
         return np.ones((len(frames), 4), np.float32) / 2.0
 
-    def similarity(self, emb: np.ndarray, text: Any) -> np.ndarray:
-        return np.zeros(len(emb), np.float32)
+    def encode_text(self, texts: Sequence[str]) -> np.ndarray:
+        return np.ones((len(texts), 4), np.float32) / 2.0
 
-    def state_dict(self) -> dict[str, Any]:
-        return {}
+    def similarity(self, video_emb: np.ndarray, text_emb: np.ndarray) -> np.ndarray:
+        return np.zeros(len(video_emb), np.float32)
 
 
 def _cfg() -> RunConfig:
