@@ -113,8 +113,7 @@ class MethodRegistry(Registry[MethodInfo]):
 
     def unregister(self, name: str) -> None:
         """Remove a registration (tests that register a toy method clean up with this)."""
-        self.get(name)
-        del self._entries[name]
+        self.remove(name)
 
     def info(self, name: str) -> MethodInfo:
         """The registration of ``name``; unknown names fail listing the registered ones."""

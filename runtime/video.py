@@ -54,8 +54,8 @@ class VideoScorer:
     @property
     def scores_states(self) -> bool:
         """Whether the backbone scores segments' states (`VideoTextBackbone.scores_states`), so nothing is rendered
-        nor any prompt encoded; a duck-typed stand-in without the attribute scores frames."""
-        return bool(getattr(self.backbone, "scores_states", False))
+        nor any prompt encoded."""
+        return self.backbone.scores_states
 
     @property
     def renderer(self) -> SceneRenderer:
@@ -105,13 +105,13 @@ class VideoScorer:
         assert self.run_dir is not None
         name = self.backbone.display_name
         scores = [SegmentScore(s.start, length, s.view, s.score, name) for s in segments]
-        r = self.cfg.render
+        r, suite = self.cfg.render, self.cfg.suite_config
         record_episode(recording_path(self.run_dir, ep.index), frames=frames, obs=ep.observations,
                        task_rewards=ep.task_rewards, physics_states=ep.physics, scene=ep.scene,
                        segment_scores=scores,
                        metadata={"task": self.task.key, "prompt": self.task.prompt, "backbone": name,
                                  "end_step": str(ep.end_step), "env": json.dumps(asdict(self.cfg.env)),
-                                 "suite": json.dumps(asdict(self.cfg.suite_config) if self.cfg.suite_config else {}),
+                                 "suite": json.dumps(asdict(suite) if suite is not None else {}),
                                  "render": json.dumps({"width": r.width, "height": r.height, "visual": r.visual})})
 
     def state_dict(self) -> dict[str, Any]:

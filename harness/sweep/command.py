@@ -21,6 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import tasks as task_registry
 from core.config import ConfigError
 from experiments import GRIDS, PAPER_GRID
 from harness.sweep.backends import BACKENDS, Outcome, Progress, run_local, run_ray
@@ -87,8 +88,6 @@ def _stored_runs(store: StateStore) -> list[PlannedRun]:
         if cfg is None:
             continue
         cfg = replace(cfg, out=str(store.root.parent))
-        import tasks as task_registry
-
         metric = task_registry.SUITES.get(cfg.suite).metric if cfg.suite in task_registry.SUITES else "return"
         with contextlib.suppress(Exception):
             metric = task_registry.get_task(cfg.suite, cfg.task).metric
